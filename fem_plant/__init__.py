@@ -1,0 +1,41 @@
+"""The rig description and the Exudyn finite-element plant (the truth).
+
+``from fem_plant import RigSpec`` never imports Exudyn; the plant classes are loaded on
+first use (module ``__getattr__``), so the reduced model and the controller work without it.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from fem_plant.rig import (
+    AmplifierLimits,
+    BeamSpec,
+    HubSpec,
+    PiezoFilmSpec,
+    RigSpec,
+    RigSpecError,
+)
+
+# Public names that need Exudyn: name -> module that defines it.
+_LAZY = {
+    "FemPlant": "fem_plant.plant",
+    "PlantError": "fem_plant.plant",
+}
+
+__all__ = [
+    "AmplifierLimits",
+    "BeamSpec",
+    "HubSpec",
+    "PiezoFilmSpec",
+    "RigSpec",
+    "RigSpecError",
+    *_LAZY,
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'fem_plant' has no attribute {name!r}")

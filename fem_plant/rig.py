@@ -1,0 +1,522 @@
+"""The physical rig: one validated description shared by the FEM plant and the reduced model.
+
+Everything that describes the hardware lives here, in frozen dataclasses that check their
+values when built. Nothing here imports Exudyn. The paper's rig is :meth:`RigSpec.paper`
+(Tables II to IV of the source paper with the defaults of MODELING.md G1 to G8).
+
+Sign and coordinate conventions (used by every model in the project)
+--------------------------------------------------------------------
+``x`` runs along the undeformed beam from the hub axis; the beam root is at
+``x = hub.radius``. ``w(x)`` is the transverse deflection in the hub frame, positive in
+the direction of positive hub angle ``theta`` (counter-clockwise). A film's ``face_sign``
+is ``sgn(z_c)`` of (28): +1 on the +y face, -1 on the -y face. Both piezo coefficients
+carry the factor ``-face_sign`` (the film's surface strain is ``-z_c * w''``): the
+actuator's generalized force (28) is ``f_i = -face_sign * c_a * (phi_i'(end) -
+phi_i'(start))`` and the sensor voltage is ``v_oc = -face_sign * s * (w'(end) -
+w'(start))``. With the paper's actuator on the +y face (G2) and its sensor on the
+opposite face (G1) this reproduces (28) and (26) exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+__all__ = [
+    "AmplifierLimits",
+    "BeamSpec",
+    "HubSpec",
+    "PiezoFilmSpec",
+    "RigSpec",
+    "RigSpecError",
+]
+
+
+class RigSpecError(ValueError):
+    """A rig field has an invalid value, or a rig file has an unknown key.
+
+    Attributes
+    ----------
+    path : str
+        Dotted path of the offending field, e.g. ``"actuator.length"``.
+    """
+
+    def __init__(self, path: str, message: str) -> None:
+        self.path = path
+        self.reason = message
+        super().__init__(f"{path}: {message}")
+
+    def under(self, prefix: str) -> RigSpecError:
+        """The same error with ``prefix`` prepended to its dotted path."""
+        return RigSpecError(f"{prefix}.{self.path}", self.reason)
+
+
+def _check_positive(name: str, value: Any) -> None:
+    _check_finite(name, value)
+    if value <= 0.0:
+        raise RigSpecError(name, f"must be positive and finite, got {value!r}")
+
+
+def _check_nonnegative(name: str, value: Any) -> None:
+    _check_finite(name, value)
+    if value < 0.0:
+        raise RigSpecError(name, f"must be non-negative and finite, got {value!r}")
+
+
+def _check_finite(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise RigSpecError(name, f"must be a real number, got {value!r}")
+    if not math.isfinite(value):
+        raise RigSpecError(name, f"must be finite, got {value!r}")
+
+
+class _Record:
+    """Mixin for the frozen sub-records: validation, dict and replace helpers."""
+
+    def _validate(self) -> None:  # pragma: no cover - every record overrides it
+        raise NotImplementedError
+
+    def __post_init__(self) -> None:
+        # Integers given for float fields (e.g. ``length = 1`` in TOML) become floats, so a
+        # record compares and round-trips the same whichever way it was written.
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            v = getattr(self, f.name)
+            if f.type == "float" and isinstance(v, int) and not isinstance(v, bool):
+                object.__setattr__(self, f.name, float(v))
+        self._validate()
+
+    def to_dict(self) -> dict[str, float | int]:
+        """The record's fields as a plain dict (SI units, as stored)."""
+        return dataclasses.asdict(self)  # type: ignore[call-overload]
+
+    @classmethod
+    def _from_mapping(cls, data: dict[str, Any], base: Any, path: str) -> Any:
+        names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        for key in data:
+            if key not in names:
+                raise RigSpecError(f"{path}.{key}", f"unknown key; expected one of {sorted(names)}")
+        try:
+            return dataclasses.replace(base, **data)
+        except RigSpecError as err:
+            raise err.under(path) from None
+
+
+@dataclass(frozen=True)
+class BeamSpec(_Record):
+    """The flexible link: a uniform Euler-Bernoulli beam (Table II)."""
+
+    density: float
+    """Mass density rho, kg/m^3."""
+    youngs_modulus: float
+    """Young's modulus E, Pa."""
+    length: float
+    """Length L from the root (at the hub radius) to the tip, m."""
+    width: float
+    """Cross-section width, m."""
+    thickness: float
+    """Cross-section thickness t_b (in the bending direction), m."""
+
+    def _validate(self) -> None:
+        for name in ("density", "youngs_modulus", "length", "width", "thickness"):
+            _check_positive(name, getattr(self, name))
+
+    @property
+    def area(self) -> float:
+        """Cross-section area A = width * thickness, m^2."""
+        return self.width * self.thickness
+
+    @property
+    def second_moment(self) -> float:
+        """Second moment of area I = width * thickness^3 / 12, m^4."""
+        return self.width * self.thickness**3 / 12.0
+
+    @property
+    def bending_stiffness(self) -> float:
+        """Bending stiffness EI, N m^2."""
+        return self.youngs_modulus * self.second_moment
+
+    @property
+    def axial_stiffness(self) -> float:
+        """Axial stiffness EA, N."""
+        return self.youngs_modulus * self.area
+
+    @property
+    def mass_per_length(self) -> float:
+        """Mass per unit length rho*A, kg/m."""
+        return self.density * self.area
+
+    @property
+    def mass(self) -> float:
+        """Beam mass rho*A*L, kg."""
+        return self.mass_per_length * self.length
+
+
+@dataclass(frozen=True)
+class HubSpec(_Record):
+    """Motor hub and drive (Table III)."""
+
+    inertia: float
+    """Hub (motor fixture) moment of inertia J_h about the joint axis, kg m^2."""
+    friction: float
+    """Viscous friction coefficient B_m, N m s/rad (the paper prints N m/rad)."""
+    torque_constant: float
+    """Motor torque per volt k_u, N m/V."""
+    encoder_gain: float
+    """Encoder (potentiometer) gain k_theta, V/rad."""
+    radius: float = 0.0
+    """Hub radius: distance from the joint axis to the beam root, m (G1: 0)."""
+
+    def _validate(self) -> None:
+        _check_positive("inertia", self.inertia)
+        _check_nonnegative("friction", self.friction)
+        _check_positive("torque_constant", self.torque_constant)
+        _check_positive("encoder_gain", self.encoder_gain)
+        _check_nonnegative("radius", self.radius)
+
+
+@dataclass(frozen=True)
+class PiezoFilmSpec(_Record):
+    """A piezoelectric film bonded to the beam (Table IV), shape function 1."""
+
+    d31: float
+    """Transverse piezoelectric charge constant d31, C/N (= m/V)."""
+    youngs_modulus: float
+    """Film Young's modulus E_c, Pa."""
+    length: float
+    """Film length along the beam, m."""
+    width: float
+    """Film width W_c, m."""
+    thickness: float
+    """Film thickness, m (enters nothing: G3 neglects film mass and stiffness)."""
+    capacitance: float
+    """Film capacitance C_c, F."""
+    start: float
+    """Position of the film end nearest the hub, measured from the hub axis, m (G1)."""
+    face_sign: int
+    """sgn(z_c) of (28): +1 on the +y face, -1 on the -y face (G1, G2)."""
+
+    def _validate(self) -> None:
+        _check_finite("d31", self.d31)
+        if self.d31 == 0.0:
+            raise RigSpecError("d31", f"must be non-zero, got {self.d31!r}")
+        for name in ("youngs_modulus", "length", "width", "thickness", "capacitance"):
+            _check_positive(name, getattr(self, name))
+        _check_nonnegative("start", self.start)
+        if isinstance(self.face_sign, bool) or self.face_sign not in (1, -1):
+            raise RigSpecError("face_sign", f"must be +1 or -1, got {self.face_sign!r}")
+
+    @property
+    def end(self) -> float:
+        """Position of the film end farthest from the hub, from the hub axis, m."""
+        return self.start + self.length
+
+
+@dataclass(frozen=True)
+class AmplifierLimits(_Record):
+    """Voltage limits of the two amplifiers (G8); inputs beyond them are clipped."""
+
+    motor_voltage_min: float
+    """Lowest motor voltage v_m, V."""
+    motor_voltage_max: float
+    """Highest motor voltage v_m, V."""
+    piezo_voltage_min: float
+    """Lowest actuator voltage v_p, V."""
+    piezo_voltage_max: float
+    """Highest actuator voltage v_p, V."""
+
+    def _validate(self) -> None:
+        for name in (
+            "motor_voltage_min",
+            "motor_voltage_max",
+            "piezo_voltage_min",
+            "piezo_voltage_max",
+        ):
+            _check_finite(name, getattr(self, name))
+        for kind in ("motor", "piezo"):
+            lo = getattr(self, f"{kind}_voltage_min")
+            hi = getattr(self, f"{kind}_voltage_max")
+            if not lo < hi:
+                raise RigSpecError(
+                    f"{kind}_voltage_min",
+                    f"must be below {kind}_voltage_max = {hi!r}, got {lo!r}",
+                )
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower limits [v_m, v_p], V, shape (2,)."""
+        return np.array([self.motor_voltage_min, self.piezo_voltage_min])
+
+    @property
+    def upper(self) -> np.ndarray:
+        """Upper limits [v_m, v_p], V, shape (2,)."""
+        return np.array([self.motor_voltage_max, self.piezo_voltage_max])
+
+    def clip(self, u: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Clip an input to the limits, as the amplifiers would.
+
+        Parameters
+        ----------
+        u : array_like, shape (2,)
+            Requested [v_m, v_p], V.
+
+        Returns
+        -------
+        u_applied : ndarray, shape (2,)
+            The clipped input, V (a new array).
+        clipped : bool
+            True when any component was beyond its limit.
+
+        Raises
+        ------
+        ValueError
+            If ``u`` does not have shape (2,) or is not finite; every plant calls this
+            before it does any work, so bad input never reaches a solver.
+        """
+        u = np.asarray(u, dtype=float)
+        if u.shape != (2,):
+            raise ValueError(f"u must have shape (2,) for [v_m, v_p] in V, got shape {u.shape}")
+        if not np.all(np.isfinite(u)):
+            raise ValueError(f"u must be finite, got {u!r}")
+        u_applied = np.minimum(np.maximum(u, self.lower), self.upper)
+        return u_applied, bool(np.any(u_applied != u))
+
+
+@dataclass(frozen=True)
+class RigSpec:
+    """The complete rig: beam, hub and motor, two films, tip mass, damping, amplifiers.
+
+    Build the paper's rig with :meth:`paper`, perturbed copies with :meth:`replace`, and
+    read or write it as TOML with :meth:`from_toml` / :meth:`to_toml`. Every field is
+    validated at construction; a bad value raises :class:`RigSpecError` (a ValueError)
+    naming the dotted field path and the value.
+    """
+
+    beam: BeamSpec
+    """The flexible link."""
+    hub: HubSpec
+    """Hub, motor and encoder."""
+    sensor: PiezoFilmSpec
+    """The sensing film (open-circuit voltage v_oc)."""
+    actuator: PiezoFilmSpec
+    """The actuating film (voltage v_p)."""
+    amplifier: AmplifierLimits
+    """Voltage limits for v_m and v_p."""
+    tip_mass: float = 0.0
+    """Point mass at the beam tip, kg (0: no payload)."""
+    damping_ratio: float = 0.01
+    """Damping ratio zeta_1 of the first clamped-free bending mode (paper: 0.01, G7)."""
+
+    _scalars: ClassVar[tuple[str, ...]] = ("tip_mass", "damping_ratio")
+    _toml_header: ClassVar[str] = "# flexlink-mpc rig description (SI units; volts for limits)\n"
+
+    def __post_init__(self) -> None:
+        for name, cls in self._record_types().items():
+            if not isinstance(getattr(self, name), cls):
+                raise RigSpecError(
+                    name, f"must be a {cls.__name__}, got {type(getattr(self, name)).__name__}"
+                )
+        for name in self._scalars:
+            value = getattr(self, name)
+            if isinstance(value, int) and not isinstance(value, bool):
+                object.__setattr__(self, name, float(value))
+        _check_nonnegative("tip_mass", self.tip_mass)
+        _check_finite("damping_ratio", self.damping_ratio)
+        if not 0.0 <= self.damping_ratio < 1.0:
+            raise RigSpecError("damping_ratio", f"must be in [0, 1), got {self.damping_ratio!r}")
+        root = self.hub.radius
+        tip = root + self.beam.length
+        for name in ("sensor", "actuator"):
+            film: PiezoFilmSpec = getattr(self, name)
+            if film.start < root:
+                raise RigSpecError(
+                    f"{name}.start",
+                    f"got {film.start!r} m: the film would start before the beam root "
+                    f"at hub.radius = {root!r} m",
+                )
+            if film.end > tip:
+                raise RigSpecError(
+                    f"{name}.length",
+                    f"got {film.length!r} m: the film would end at {film.end!r} m "
+                    f"(start + length), beyond the beam tip at {tip!r} m",
+                )
+            if film.width > self.beam.width:
+                raise RigSpecError(
+                    f"{name}.width",
+                    f"got {film.width!r} m, wider than the beam ({self.beam.width!r} m)",
+                )
+
+    @staticmethod
+    def _record_types() -> dict[str, type]:
+        return {
+            "beam": BeamSpec,
+            "hub": HubSpec,
+            "sensor": PiezoFilmSpec,
+            "actuator": PiezoFilmSpec,
+            "amplifier": AmplifierLimits,
+        }
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def paper(cls) -> RigSpec:
+        """The paper's rig: Tables II to IV, with MODELING.md G1, G2, G7 and G8.
+
+        Film positions (G1): actuator from 0.02 m to 0.17 m on the +y face (G2), sensor
+        from 0.02 m to 0.27 m on the opposite face, hub radius 0. Damping ratio 0.01 (the
+        paper's zeta_i). Amplifier limits -50..50 V and -200..200 V (G8).
+        """
+        return cls(
+            beam=BeamSpec(
+                density=2700.0,
+                youngs_modulus=6.9e10,
+                length=1.0,
+                width=0.035,
+                thickness=0.0019,
+            ),
+            hub=HubSpec(
+                inertia=0.14,
+                friction=0.95,
+                torque_constant=0.06,
+                encoder_gain=0.3979,
+                radius=0.0,
+            ),
+            sensor=PiezoFilmSpec(
+                d31=23e-12,
+                youngs_modulus=2e9,
+                length=0.25,
+                width=0.035,
+                thickness=1e-3,
+                capacitance=2.7e-6,
+                start=0.02,
+                face_sign=-1,
+            ),
+            actuator=PiezoFilmSpec(
+                d31=175e-12,
+                youngs_modulus=6.5e10,
+                length=0.15,
+                width=0.035,
+                thickness=1e-3,
+                capacitance=2e-8,
+                start=0.02,
+                face_sign=1,
+            ),
+            amplifier=AmplifierLimits(
+                motor_voltage_min=-50.0,
+                motor_voltage_max=50.0,
+                piezo_voltage_min=-200.0,
+                piezo_voltage_max=200.0,
+            ),
+            tip_mass=0.0,
+            damping_ratio=0.01,
+        )
+
+    def replace(self, **changes: Any) -> RigSpec:
+        """A validated copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            For a sub-record (``beam``, ``hub``, ``sensor``, ``actuator``, ``amplifier``)
+            a dict of its fields to change (or a whole record); for ``tip_mass`` and
+            ``damping_ratio`` the new value.
+
+        Examples
+        --------
+        >>> rig = RigSpec.paper().replace(beam={"youngs_modulus": 6.0e10}, tip_mass=0.02)
+        """
+        return self._apply(changes)
+
+    def _apply(self, changes: dict[str, Any]) -> RigSpec:
+        records = self._record_types()
+        kwargs: dict[str, Any] = {}
+        for key, value in changes.items():
+            if key in records:
+                if isinstance(value, dict):
+                    kwargs[key] = records[key]._from_mapping(value, getattr(self, key), key)
+                else:
+                    kwargs[key] = value
+            elif key in self._scalars:
+                if isinstance(value, dict):
+                    raise RigSpecError(key, f"is a value, not a table; got {value!r}")
+                kwargs[key] = value
+            else:
+                raise RigSpecError(
+                    key, f"unknown field; expected one of {sorted([*records, *self._scalars])}"
+                )
+        return dataclasses.replace(self, **kwargs)
+
+    @classmethod
+    def from_toml(cls, path: str | Path, base: RigSpec | None = None) -> RigSpec:
+        """Read a rig from a TOML file.
+
+        The file may give only the fields it changes; the rest come from ``base``
+        (default :meth:`paper`). Tables ``[beam]``, ``[hub]``, ``[sensor]``,
+        ``[actuator]``, ``[amplifier]`` and top-level keys ``tip_mass``,
+        ``damping_ratio``. An unknown key raises :class:`RigSpecError`.
+        """
+        path = Path(path)
+        try:
+            with path.open("rb") as fh:
+                data = tomllib.load(fh)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"rig file not found: {path}") from None
+        except tomllib.TOMLDecodeError as err:
+            raise ValueError(f"rig file {path} is not valid TOML: {err}") from None
+        return (base if base is not None else cls.paper())._apply(data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain dict of every field (SI units)."""
+        out: dict[str, Any] = {name: getattr(self, name).to_dict() for name in self._record_types()}
+        for name in self._scalars:
+            out[name] = getattr(self, name)
+        return out
+
+    def to_toml(self, path: str | Path | None = None) -> str:
+        """Write every field as TOML; ``from_toml`` reads it back to an equal rig.
+
+        Floats are written with ``repr`` (shortest round-tripping form), so the round
+        trip is exact. Returns the text; writes it to ``path`` when given.
+        """
+        lines = [self._toml_header.rstrip("\n")]
+        for name in self._scalars:
+            lines.append(f"{name} = {_toml_value(getattr(self, name))}")
+        for name in self._record_types():
+            lines.append("")
+            lines.append(f"[{name}]")
+            for key, value in getattr(self, name).to_dict().items():
+                lines.append(f"{key} = {_toml_value(value)}")
+        text = "\n".join(lines) + "\n"
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def actuator_moment_per_volt(self) -> float:
+        """Actuator bending moment per volt c_a = d31*E_c*W_c*t_b/2, N m/V (G3, (28))."""
+        a = self.actuator
+        return a.d31 * a.youngs_modulus * a.width * self.beam.thickness / 2.0
+
+    @property
+    def sensor_volts_per_radian(self) -> float:
+        """Sensor coefficient d31*E_c*W_c*t_b/(2*C_c), V/rad of slope difference (G4, (26))."""
+        s = self.sensor
+        return s.d31 * s.youngs_modulus * s.width * self.beam.thickness / (2.0 * s.capacitance)
+
+    @property
+    def rigid_inertia(self) -> float:
+        """Inertia of hub, undeformed beam and tip mass about the joint axis, kg m^2."""
+        r, L = self.hub.radius, self.beam.length
+        beam = self.beam.mass_per_length * ((r + L) ** 3 - r**3) / 3.0
+        return self.hub.inertia + beam + self.tip_mass * (r + L) ** 2
+
+
+def _toml_value(value: float | int) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)

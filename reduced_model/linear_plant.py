@@ -1,0 +1,77 @@
+"""A plant simulated exactly by the linear assumed-modes model (the paper's 'process')."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from reduced_model.discrete import check_time_step, zoh_matrices
+from reduced_model.model import AssumedModesModel
+
+__all__ = ["LinearPlant"]
+
+# Signals derived from the state by one matrix product, in this order.
+_STATE_SIGNALS = ("theta", "theta_rate", "tip_deflection", "v_theta", "v_oc")
+
+
+class LinearPlant:
+    """Exact zero-order-hold simulation of an :class:`AssumedModesModel`.
+
+    Implements :class:`studies.plant.Plant`. The step matrices for each distinct ``dt``
+    are computed once and cached, so stepping is two small matrix products. Inputs beyond
+    the rig's amplifier limits are clipped, as the real amplifiers (and the FEM plant) do.
+
+    Parameters
+    ----------
+    model : AssumedModesModel
+        The process model (the paper simulates with N = 4).
+    x0 : array_like, shape (2(N+1),), optional
+        Initial state used by :meth:`reset`; default rest.
+    """
+
+    def __init__(self, model: AssumedModesModel, x0: np.ndarray | None = None) -> None:
+        if not isinstance(model, AssumedModesModel):
+            raise TypeError(f"model must be an AssumedModesModel, got {type(model).__name__}")
+        self.model = model
+        self._a, self._b, _, _ = model.state_space()
+        self._signal_rows = model.output_matrix(_STATE_SIGNALS)
+        self._measure_rows = self._signal_rows[3:5]
+        n = model.n_states
+        if x0 is None:
+            self._x0 = np.zeros(n)
+        else:
+            self._x0 = np.array(x0, dtype=float)
+            if self._x0.shape != (n,) or not np.all(np.isfinite(self._x0)):
+                raise ValueError(f"x0 must be a finite array of shape ({n},), got {x0!r}")
+        self._steps: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to ``x0`` at time 0 with zero input."""
+        self.x = self._x0.copy()
+        self.time = 0.0
+        self.u = np.zeros(2)
+        self.clipped = False
+        self.clip_count = 0
+        self._update_signals()
+
+    def step(self, u: np.ndarray, dt: float) -> np.ndarray:
+        """Advance by ``dt`` (s) with ``u = [v_m, v_p]`` (V) held; return [v_theta, v_oc] (V)."""
+        dt = check_time_step("dt", dt)
+        u_applied, clipped = self.model.rig.amplifier.clip(u)
+        step = self._steps.get(dt)
+        if step is None:
+            step = self._steps[dt] = zoh_matrices(self._a, self._b, dt)
+        ad, bd = step
+        self.x = ad @ self.x + bd @ u_applied
+        self.time += dt
+        self.u = u_applied
+        self.clipped = clipped
+        self.clip_count += clipped
+        self._update_signals()
+        return self._measure_rows @ self.x
+
+    def _update_signals(self) -> None:
+        values = self._signal_rows @ self.x
+        self.signals = dict(zip(_STATE_SIGNALS, values.tolist(), strict=True))
+        self.signals["v_m"] = float(self.u[0])
+        self.signals["v_p"] = float(self.u[1])

@@ -1,0 +1,61 @@
+"""The stepping interface every plant implements (the reduced linear plant and the FEM truth).
+
+Studies own the closed loop; a plant only advances under a held input and reports signals.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["SIGNAL_UNITS", "Plant"]
+
+#: Keys every plant's ``signals`` holds, with their units.
+SIGNAL_UNITS: dict[str, str] = {
+    "theta": "rad",
+    "theta_rate": "rad/s",
+    "tip_deflection": "m",
+    "v_theta": "V",
+    "v_oc": "V",
+    "v_m": "V",
+    "v_p": "V",
+}
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """A simulated rig driven by u = [v_m, v_p] and measured as y = [v_theta, v_oc].
+
+    Attributes
+    ----------
+    time : float
+        Simulation time since :meth:`reset`, s.
+    signals : dict[str, float]
+        Current values of at least the keys of :data:`SIGNAL_UNITS` (SI units; ``theta``
+        the hub angle, ``tip_deflection`` w(L) in the hub frame, ``v_m`` and ``v_p`` the
+        voltages applied over the last step after the amplifier's clipping).
+    clipped : bool
+        Whether the last step's input was clipped to the amplifier limits.
+    clip_count : int
+        Steps since :meth:`reset` whose input was clipped.
+    """
+
+    time: float
+    signals: dict[str, float]
+    clipped: bool
+    clip_count: int
+
+    def reset(self) -> None:
+        """Return to the initial state (rest, undeformed) at time 0."""
+        ...
+
+    def step(self, u: np.ndarray, dt: float) -> np.ndarray:
+        """Advance by ``dt`` (s) with ``u = [v_m, v_p]`` (V) held (zero-order hold).
+
+        Returns
+        -------
+        ndarray, shape (2,)
+            The measurement y = [v_theta, v_oc] at the end of the step, V.
+        """
+        ...

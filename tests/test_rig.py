@@ -1,0 +1,156 @@
+"""The rig description: paper values (Tables II-IV, MODELING.md R), validation, TOML."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fem_plant.rig import RigSpec, RigSpecError
+
+
+def test_derived_quantities_match_modeling_reference_values(paper_rig: RigSpec) -> None:
+    # MODELING.md R and G3/G4 print these to 4-6 significant digits; 1e-4 relative
+    # covers the rounding of the printed values and nothing more.
+    assert paper_rig.beam.area == pytest.approx(6.65e-5, rel=1e-4)
+    assert paper_rig.beam.second_moment == pytest.approx(2.0005e-11, rel=1e-4)
+    assert paper_rig.beam.bending_stiffness == pytest.approx(1.38037, rel=1e-5)
+    assert paper_rig.beam.mass_per_length == pytest.approx(0.17955, rel=1e-5)
+    assert paper_rig.actuator_moment_per_volt == pytest.approx(3.78e-4, rel=1e-3)
+    assert paper_rig.sensor_volts_per_radian == pytest.approx(0.566, rel=1e-3)
+    # G8: the set point of 57 degrees on the encoder.
+    assert paper_rig.hub.encoder_gain * math.radians(57.0) == pytest.approx(0.3958, abs=1e-4)
+
+
+def test_paper_rig_follows_the_gaps_defaults(paper_rig: RigSpec) -> None:
+    # G1 patch positions and faces, G2 actuator sign, G7 damping, G8 limits.
+    assert (paper_rig.actuator.start, paper_rig.actuator.end) == pytest.approx((0.02, 0.17))
+    assert (paper_rig.sensor.start, paper_rig.sensor.end) == pytest.approx((0.02, 0.27))
+    assert paper_rig.actuator.face_sign == 1 and paper_rig.sensor.face_sign == -1
+    assert paper_rig.hub.radius == 0.0 and paper_rig.tip_mass == 0.0
+    assert paper_rig.damping_ratio == 0.01
+    np.testing.assert_array_equal(paper_rig.amplifier.lower, [-50.0, -200.0])
+    np.testing.assert_array_equal(paper_rig.amplifier.upper, [50.0, 200.0])
+
+
+def test_toml_round_trip_is_exact(tmp_path, paper_rig: RigSpec) -> None:
+    rig = paper_rig.replace(
+        beam={"youngs_modulus": 6.123456789e10}, tip_mass=0.0173, hub={"radius": 0.01}
+    )
+    path = tmp_path / "rig.toml"
+    rig.to_toml(path)
+    assert RigSpec.from_toml(path) == rig
+
+
+def test_partial_toml_changes_only_what_it_gives(tmp_path, paper_rig: RigSpec) -> None:
+    path = tmp_path / "partial.toml"
+    path.write_text("tip_mass = 0.02\n[beam]\nyoungs_modulus = 6.0e10\n")
+    rig = RigSpec.from_toml(path)
+    assert rig == paper_rig.replace(beam={"youngs_modulus": 6.0e10}, tip_mass=0.02)
+
+
+def test_integer_values_are_read_as_floats(tmp_path) -> None:
+    path = tmp_path / "ints.toml"
+    path.write_text("[beam]\nlength = 1\n")
+    rig = RigSpec.from_toml(path)
+    assert isinstance(rig.beam.length, float) and rig.beam.length == 1.0
+
+
+@pytest.mark.parametrize(
+    ("text", "path"),
+    [
+        ("[beam]\nyoung = 1.0\n", "beam.young"),
+        ("colour = 1\n", "colour"),
+        ("[motor]\ninertia = 1.0\n", "motor"),
+        ("tip_mass = {a = 1}\n", "tip_mass"),
+    ],
+)
+def test_unknown_toml_key_is_rejected(tmp_path, text: str, path: str) -> None:
+    file = tmp_path / "bad.toml"
+    file.write_text(text)
+    with pytest.raises(RigSpecError) as info:
+        RigSpec.from_toml(file)
+    assert info.value.path == path
+
+
+def test_bad_toml_syntax_and_missing_file(tmp_path) -> None:
+    file = tmp_path / "broken.toml"
+    file.write_text("[beam\n")
+    with pytest.raises(ValueError, match="not valid TOML"):
+        RigSpec.from_toml(file)
+    with pytest.raises(FileNotFoundError, match=r"nope\.toml"):
+        RigSpec.from_toml(tmp_path / "nope.toml")
+
+
+@pytest.mark.parametrize(
+    ("changes", "path", "shown"),
+    [
+        ({"beam": {"length": -1.0}}, "beam.length", "-1.0"),
+        ({"beam": {"youngs_modulus": 0.0}}, "beam.youngs_modulus", "0.0"),
+        ({"beam": {"density": math.nan}}, "beam.density", "nan"),
+        ({"beam": {"thickness": math.inf}}, "beam.thickness", "inf"),
+        ({"beam": {"width": "wide"}}, "beam.width", "wide"),
+        ({"hub": {"inertia": -0.14}}, "hub.inertia", "-0.14"),
+        ({"hub": {"friction": -0.1}}, "hub.friction", "-0.1"),
+        ({"hub": {"radius": -0.01}}, "hub.radius", "-0.01"),
+        ({"sensor": {"capacitance": 0.0}}, "sensor.capacitance", "0.0"),
+        ({"actuator": {"face_sign": 0}}, "actuator.face_sign", "0"),
+        ({"actuator": {"d31": 0.0}}, "actuator.d31", "0.0"),
+        ({"actuator": {"length": 1.2}}, "actuator.length", "1.2"),
+        ({"sensor": {"start": -0.1}}, "sensor.start", "-0.1"),
+        ({"sensor": {"width": 0.05}}, "sensor.width", "0.05"),
+        ({"amplifier": {"motor_voltage_min": 60.0}}, "amplifier.motor_voltage_min", "60.0"),
+        ({"damping_ratio": 1.0}, "damping_ratio", "1.0"),
+        ({"damping_ratio": -0.01}, "damping_ratio", "-0.01"),
+        ({"tip_mass": -0.1}, "tip_mass", "-0.1"),
+        ({"flavour": 1.0}, "flavour", "flavour"),
+        ({"beam": {"colour": 1.0}}, "beam.colour", "colour"),
+    ],
+)
+def test_invalid_field_names_its_dotted_path_and_value(
+    paper_rig: RigSpec, changes: dict, path: str, shown: str
+) -> None:
+    with pytest.raises(ValueError) as info:
+        paper_rig.replace(**changes)
+    assert isinstance(info.value, RigSpecError)
+    assert info.value.path == path
+    assert str(info.value).startswith(path)
+    assert shown in str(info.value)
+
+
+def test_patch_before_root_of_a_hub_with_radius(paper_rig: RigSpec) -> None:
+    with pytest.raises(RigSpecError, match=r"^sensor\.start") as info:
+        paper_rig.replace(hub={"radius": 0.05})
+    assert "0.02" in str(info.value)
+
+
+def test_replace_leaves_the_original_unchanged(paper_rig: RigSpec) -> None:
+    changed = paper_rig.replace(beam={"youngs_modulus": 6.0e10})
+    assert paper_rig.beam.youngs_modulus == 6.9e10
+    assert changed.beam.youngs_modulus == 6.0e10
+    assert changed.beam.length == paper_rig.beam.length
+    with pytest.raises(AttributeError):
+        paper_rig.tip_mass = 1.0  # type: ignore[misc]
+
+
+def test_amplifier_clips_and_reports(paper_rig: RigSpec) -> None:
+    amp = paper_rig.amplifier
+    u, clipped = amp.clip(np.array([60.0, -250.0]))
+    np.testing.assert_array_equal(u, [50.0, -200.0])
+    assert clipped
+    u, clipped = amp.clip([10.0, 100.0])
+    np.testing.assert_array_equal(u, [10.0, 100.0])
+    assert not clipped
+    with pytest.raises(ValueError, match=r"shape \(2,\)"):
+        amp.clip([1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="finite"):
+        amp.clip([np.nan, 0.0])
+
+
+def test_rigid_inertia(paper_rig: RigSpec) -> None:
+    # J_h + rho*A*L^3/3 (+ m_tip L^2): the rigid-body inertia about the joint.
+    expected = 0.14 + 0.17955 / 3.0
+    assert paper_rig.rigid_inertia == pytest.approx(expected, rel=1e-12)
+    loaded = paper_rig.replace(tip_mass=0.05)
+    assert loaded.rigid_inertia == pytest.approx(expected + 0.05, rel=1e-12)
