@@ -1,0 +1,81 @@
+"""Beam mesh: node positions with a node at every film end, otherwise as uniform as possible."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fem_plant.rig import RigSpec
+
+__all__ = ["beam_breakpoints", "beam_mesh", "minimum_elements"]
+
+
+def beam_breakpoints(rig: RigSpec) -> np.ndarray:
+    """Positions that must be nodes: root, tip and every film end, m from the hub axis.
+
+    Returns
+    -------
+    ndarray, shape (n_breakpoints,)
+        Sorted, distinct positions (ends closer than 1e-9 * L are merged), m.
+    """
+    root = rig.hub.radius
+    tip = root + rig.beam.length
+    points = sorted(
+        [root, tip, rig.actuator.start, rig.actuator.end, rig.sensor.start, rig.sensor.end]
+    )
+    merge = 1e-9 * rig.beam.length
+    out = [points[0]]
+    for p in points[1:]:
+        if p - out[-1] > merge:
+            out.append(p)
+    out[-1] = tip  # a film end within ``merge`` of the tip is the tip
+    return np.array(out)
+
+
+def minimum_elements(rig: RigSpec) -> int:
+    """Fewest elements that still put a node at every film end (one per segment)."""
+    return len(beam_breakpoints(rig)) - 1
+
+
+def beam_mesh(rig: RigSpec, n_elements: int) -> np.ndarray:
+    """Node positions of an ``n_elements`` mesh of the beam, m from the hub axis.
+
+    The breakpoints of :func:`beam_breakpoints` split the beam into segments, each meshed
+    uniformly; the elements are shared out so that the longest element is as short as
+    possible (greedy minimax allocation: each extra element goes to the segment whose
+    elements are currently longest). Patch quantities (the actuator moments of G3 and the
+    sensor slopes of G4) then sit exactly on nodes.
+
+    Parameters
+    ----------
+    rig : RigSpec
+        The rig (beam length, hub radius, film positions).
+    n_elements : int
+        Number of elements, at least :func:`minimum_elements`.
+
+    Returns
+    -------
+    ndarray, shape (n_elements + 1,)
+        Increasing node positions from ``hub.radius`` to ``hub.radius + beam.length``, m.
+
+    Raises
+    ------
+    ValueError
+        If ``n_elements`` is not an integer or is below the minimum.
+    """
+    if isinstance(n_elements, bool) or not isinstance(n_elements, int | np.integer):
+        raise ValueError(f"n_elements must be an integer, got {n_elements!r}")
+    breaks = beam_breakpoints(rig)
+    lengths = np.diff(breaks)
+    n_min = len(lengths)
+    if n_elements < max(1, n_min):
+        raise ValueError(
+            f"n_elements must be >= {max(1, n_min)} (one element per segment between the "
+            f"film ends and beam ends at {breaks.tolist()} m), got {n_elements!r}"
+        )
+    counts = np.ones(len(lengths), dtype=int)
+    for _ in range(int(n_elements) - n_min):
+        counts[int(np.argmax(lengths / counts))] += 1
+    nodes = [breaks[:1]]
+    for a, b, k in zip(breaks[:-1], breaks[1:], counts, strict=True):
+        nodes.append(np.linspace(a, b, k + 1)[1:])
+    return np.concatenate(nodes)

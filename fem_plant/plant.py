@@ -1,0 +1,515 @@
+"""The finite-element truth plant: Exudyn ANCF beam on a rigid hub, stepped with ZOH inputs.
+
+See ``docs/fem_plant.md`` for what is modelled, the mesh and damping choices and the
+studies behind the default step size and Newton settings.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import exudyn as exu
+import numpy as np
+
+from fem_plant.damping import bending_damping
+from fem_plant.errors import PlantError
+from fem_plant.kinematics import angular_momentum, centre_line, slope_angle_difference
+from fem_plant.mesh import beam_mesh
+from fem_plant.rig import RigSpec
+from fem_plant.system import BeamSystem, build_system, simulation_settings
+
+__all__ = [
+    "DEFAULT_NEWTON_TOLERANCE",
+    "DEFAULT_N_ELEMENTS",
+    "DEFAULT_STEP_SIZE",
+    "FemPlant",
+    "PlantError",
+]
+
+#: Default mesh: 16 elements puts the first four clamped frequencies within 0.02 % of (15)
+#: for the paper's rig (docs/fem_plant.md, convergence table).
+DEFAULT_N_ELEMENTS = 16
+#: Default integrator step, s: 5 steps per 0.01 s sample (docs/fem_plant.md, step study).
+DEFAULT_STEP_SIZE = 2e-3
+#: Default Newton relative residual tolerance (docs/fem_plant.md, Newton study).
+DEFAULT_NEWTON_TOLERANCE = 1e-5
+
+_DRIVES = ("motor", "prescribed")
+_HUB_BC = ("clamped", "free")
+_RATE_EPS = 1e-6  # s, central-difference step for a prescribed angle without a rate
+
+
+def _check_positive_float(name: str, value: object, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise ValueError(f"{name} must be a real number in {unit}, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f"{name} must be positive and finite ({unit}), got {value!r}")
+    return value
+
+
+class FemPlant:
+    """Geometrically exact Exudyn model of the rig, the truth the studies measure against.
+
+    A rigid hub (inertia J_h) on a revolute joint, with motor torque ``k_u * v_m`` and
+    viscous friction ``B_m``; an ``ObjectANCFCable2D`` beam (rho*A, EI, EA) clamped to it;
+    the actuator as the G3 pair of bending moments at its film ends; the sensor read from
+    the slope-angle difference across its film (G4); stiffness-proportional bending
+    damping calibrated to ``rig.damping_ratio`` on the first clamped-free mode (G7); a tip
+    point mass when ``rig.tip_mass > 0``. Large rotation, centrifugal stiffening and
+    foreshortening are kept (N). Inputs beyond the amplifier limits are clipped.
+
+    Implements :class:`studies.plant.Plant`. Exudyn's generalized-alpha solver is
+    initialised once per :meth:`reset` and advanced by each :meth:`step`.
+
+    Parameters
+    ----------
+    rig : RigSpec
+        Every physical parameter comes from here.
+    n_elements : int, default 16
+        Number of cable elements; at least one per segment between film ends (4 for the
+        paper's rig). Nodes sit at every film end; the mesh is otherwise as uniform as
+        possible (:func:`fem_plant.mesh.beam_mesh`).
+    step_size : float, default 2e-3
+        Largest integrator step h, s. A ``step(u, dt)`` takes ``ceil(dt / h)`` equal steps.
+    drive : {"motor", "prescribed"}, default "motor"
+        ``"motor"``: the hub turns under the motor torque and friction. ``"prescribed"``:
+        the hub angle is imposed (kinematic drive for validation); ``v_m`` is then ignored
+        (``signals["v_m"]`` reports 0).
+    hub_angle : callable or float, optional
+        Only for ``drive="prescribed"``: ``f(t) -> rad`` (t in s), or a constant angle
+        (rad). None holds the hub at 0 (the clamped hub of Table I, E5).
+    hub_rate : callable, optional
+        ``f'(t) -> rad/s`` for a callable ``hub_angle``; when omitted it is a central
+        difference of ``hub_angle`` (which is then evaluated at ``t +/- 1e-6`` s).
+    newton_tolerance : float, default 1e-5
+        Newton's relative residual tolerance.
+    modified_newton : bool, default True
+        Reuse Jacobians while Newton contracts (faster; same converged result).
+    spectral_radius : float, default 0.9
+        Generalized-alpha spectral radius at infinite frequency, in [0, 1].
+    max_newton_iterations : int, default 25
+        Newton iterations per integrator step before :class:`PlantError`.
+
+    Attributes
+    ----------
+    time : float
+        Simulation time since reset, s.
+    signals : dict[str, float]
+        ``theta`` (rad), ``theta_rate`` (rad/s), ``tip_deflection`` (m, hub frame),
+        ``v_theta`` (V), ``v_oc`` (V), ``v_m`` and ``v_p`` (V, as applied), plus
+        ``slope_difference`` (rad, sensor film end minus start) and ``tip_x`` (m, the tip's
+        hub-frame coordinate along the undeformed beam; shows foreshortening).
+    clipped : bool
+        Whether the last step clipped its input.
+    clip_count : int
+        Steps since reset that clipped.
+    node_x : ndarray, shape (n_elements + 1,)
+        Node positions from the hub axis, m.
+    omega_1 : float
+        First clamped-free frequency of this mesh (with the tip mass), rad/s; the damping
+        is calibrated on it.
+    bending_damping : float
+        Cable2D bending damping d_b, N m^2 s.
+    """
+
+    def __init__(
+        self,
+        rig: RigSpec,
+        n_elements: int = DEFAULT_N_ELEMENTS,
+        step_size: float = DEFAULT_STEP_SIZE,
+        drive: str = "motor",
+        hub_angle: Callable[[float], float] | float | None = None,
+        hub_rate: Callable[[float], float] | None = None,
+        *,
+        newton_tolerance: float = DEFAULT_NEWTON_TOLERANCE,
+        modified_newton: bool = True,
+        spectral_radius: float = 0.9,
+        max_newton_iterations: int = 25,
+    ) -> None:
+        # ---- validate everything before Exudyn is touched
+        if not isinstance(rig, RigSpec):
+            raise TypeError(f"rig must be a RigSpec, got {type(rig).__name__}")
+        if isinstance(n_elements, bool) or not isinstance(n_elements, int | np.integer):
+            raise ValueError(f"n_elements must be an integer >= 1, got {n_elements!r}")
+        if n_elements < 1:
+            raise ValueError(f"n_elements must be >= 1, got {n_elements!r}")
+        self.node_x = beam_mesh(rig, int(n_elements))  # ValueError below the minimum
+        self.step_size = _check_positive_float("step_size", step_size, "s")
+        if drive not in _DRIVES:
+            raise ValueError(f"drive must be one of {_DRIVES}, got {drive!r}")
+        if drive == "motor" and (hub_angle is not None or hub_rate is not None):
+            raise ValueError("hub_angle and hub_rate are only used with drive='prescribed'")
+        if hub_rate is not None and not callable(hub_rate):
+            raise ValueError(f"hub_rate must be callable, got {hub_rate!r}")
+        if hub_rate is not None and not callable(hub_angle):
+            raise ValueError("hub_rate needs a callable hub_angle")
+        if hub_angle is not None and not callable(hub_angle):
+            if isinstance(hub_angle, bool) or not isinstance(hub_angle, int | float):
+                raise ValueError(f"hub_angle must be callable or a number (rad), got {hub_angle!r}")
+            if not math.isfinite(float(hub_angle)):
+                raise ValueError(f"hub_angle must be finite, got {hub_angle!r}")
+        self.newton_tolerance = _check_positive_float("newton_tolerance", newton_tolerance, "1")
+        if not 0.0 <= float(spectral_radius) <= 1.0:
+            raise ValueError(f"spectral_radius must be in [0, 1], got {spectral_radius!r}")
+        if (
+            isinstance(max_newton_iterations, bool)
+            or not isinstance(max_newton_iterations, int | np.integer)
+            or max_newton_iterations < 1
+        ):
+            raise ValueError(
+                f"max_newton_iterations must be an integer >= 1, got {max_newton_iterations!r}"
+            )
+        self.rig = rig
+        self.n_elements = int(n_elements)
+        self.drive = drive
+        self.modified_newton = bool(modified_newton)
+        self.spectral_radius = float(spectral_radius)
+        self.max_newton_iterations = int(max_newton_iterations)
+
+        # ---- hub boundary condition
+        self._angle_fn: Callable[[float], float] | None = None
+        self._rate_fn: Callable[[float], float] | None = None
+        self._clamp_angle = 0.0
+        if drive == "motor":
+            self._hub_mode = "free"
+        elif callable(hub_angle):
+            self._hub_mode = "prescribed"
+            self._angle_fn = hub_angle
+            if hub_rate is None:
+                fn = hub_angle
+
+                def _rate(t: float) -> float:
+                    return (fn(t + _RATE_EPS) - fn(t - _RATE_EPS)) / (2.0 * _RATE_EPS)
+
+                self._rate_fn = _rate
+            else:
+                self._rate_fn = hub_rate
+        else:
+            self._hub_mode = "clamped"
+            self._clamp_angle = 0.0 if hub_angle is None else float(hub_angle)
+
+        # ---- damping (G7): calibrated on this mesh's own first clamped-free mode
+        self._frequency_cache: dict[str, np.ndarray] = {}
+        self.omega_1 = float(self.natural_frequencies(hub="clamped", n=1)[0])
+        self.bending_damping = bending_damping(
+            rig.beam.bending_stiffness, rig.damping_ratio, self.omega_1
+        )
+
+        # ---- the stepping system, built once
+        self._sys = self._build(self._hub_mode)
+        self._settings = simulation_settings(
+            step_size=self.step_size,
+            end_time=self.step_size,
+            newton_tolerance=self.newton_tolerance,
+            modified_newton=self.modified_newton,
+            spectral_radius=self.spectral_radius,
+            max_iterations=self.max_newton_iterations,
+        )
+        self._solver = exu.MainSolverImplicitSecondOrder()
+        idx = self._sys.node_index
+        self._pos_idx = idx[:, None] + np.array([0, 1])
+        self._slope_idx = idx[:, None] + np.array([2, 3])
+        self.reset()
+
+    # ------------------------------------------------------------------ building
+    def _build(self, hub: str, *, damping: bool = True, tip_force: bool = False) -> BeamSystem:
+        return build_system(
+            self.rig,
+            self.node_x,
+            hub=hub,
+            bending_damping=self.bending_damping if damping else 0.0,
+            hub_angle=self._initial_angle() if hub == "clamped" else 0.0,
+            hub_angle_function=self._angle_fn,
+            hub_rate_function=self._rate_fn,
+            tip_force=tip_force,
+        )
+
+    def _initial_angle(self) -> float:
+        if self._angle_fn is not None:
+            return float(self._angle_fn(0.0))
+        return self._clamp_angle
+
+    def _initial_rate(self) -> float:
+        if self._rate_fn is not None:
+            return float(self._rate_fn(0.0))
+        return 0.0
+
+    # ------------------------------------------------------------------ Plant protocol
+    def reset(self, *, tip_force: float = 0.0) -> None:
+        """Back to time 0 and zero input; re-initialises Exudyn's solver (once per run).
+
+        Parameters
+        ----------
+        tip_force : float, default 0
+            When non-zero, start from the static equilibrium of the beam under this force
+            at the tip, N, perpendicular to the undeformed beam (positive along +w), with
+            the hub held at its initial angle; the force is gone as soon as the plant
+            steps (a "pluck": the free-decay initial condition). Also the static tip-load
+            check: ``signals["tip_deflection"]`` right after reset is the static deflection.
+        """
+        if isinstance(tip_force, bool) or not isinstance(tip_force, int | float):
+            raise ValueError(f"tip_force must be a real number (N), got {tip_force!r}")
+        if not math.isfinite(float(tip_force)):
+            raise ValueError(f"tip_force must be finite, got {tip_force!r}")
+        sys_ = self._sys
+        mbs = sys_.mbs
+        theta0 = self._initial_angle()
+        omega0 = self._initial_rate()
+        ref = sys_.reference
+        cos0, sin0 = math.cos(theta0), math.sin(theta0)
+        rot = np.array([[cos0, -sin0], [sin0, cos0]])
+
+        if tip_force != 0.0:
+            q0 = self._static_pluck(float(tip_force), theta0)
+        else:
+            # Rigid rotation of the straight beam by theta0 (displacements from reference).
+            q0 = np.zeros_like(ref)
+            q0[sys_.hub_index + 2] = theta0
+            for idx in self._pos_idx.tolist() + self._slope_idx.tolist() + self._tip_idx():
+                q0[idx] = rot @ ref[idx] - ref[idx]
+        # Velocities of a rigid rotation at omega0 about the origin (z x r).
+        v0 = np.zeros_like(ref)
+        v0[sys_.hub_index + 2] = omega0
+        for idx in self._pos_idx.tolist() + self._slope_idx.tolist() + self._tip_idx():
+            cur = ref[idx] + q0[idx]
+            v0[idx] = omega0 * np.array([-cur[1], cur[0]])
+
+        for load in (sys_.motor_load, sys_.actuator_start_load, sys_.actuator_end_load):
+            mbs.SetLoadParameter(load, "loadVector", [0.0, 0.0, 0.0])
+        initial = exu.ConfigurationType.Initial
+        mbs.systemData.SetODE2Coordinates(q0.tolist(), configuration=initial)
+        mbs.systemData.SetODE2Coordinates_t(v0.tolist(), configuration=initial)
+        self._settings.timeIntegration.startTime = 0.0
+        self._settings.timeIntegration.endTime = self.step_size
+        self._solver.InitializeSolver(mbs, self._settings)
+
+        self.time = 0.0
+        self.u = np.zeros(2)
+        self.clipped = False
+        self.clip_count = 0
+        self._failure: PlantError | None = None
+        self._read_state()
+
+    def step(self, u: np.ndarray, dt: float) -> np.ndarray:
+        """Advance by ``dt`` (s) with ``u = [v_m, v_p]`` (V) held (zero-order hold).
+
+        Parameters
+        ----------
+        u : array_like, shape (2,)
+            Requested motor and actuator voltages, V; clipped to the amplifier limits.
+        dt : float
+            Step length, s, > 0. Taken as ``ceil(dt / step_size)`` equal integrator steps.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+            y = [v_theta, v_oc] at the end of the step, V.
+
+        Raises
+        ------
+        ValueError
+            Bad ``dt`` or ``u`` (shape, NaN, inf), before anything runs.
+        PlantError
+            Exudyn failed (e.g. Newton did not converge); the plant keeps its last good
+            state and refuses further steps until :meth:`reset`.
+        """
+        dt = _check_positive_float("dt", dt, "s")
+        u_applied, clipped = self.rig.amplifier.clip(u)
+        if self._failure is not None:
+            raise PlantError(self._failure.time, self._failure.reason, self.time)
+        n_sub = max(1, math.ceil(dt / self.step_size - 1e-9))
+        h = dt / n_sub
+
+        sys_ = self._sys
+        mbs = sys_.mbs
+        rig = self.rig
+        v_m = float(u_applied[0]) if self._hub_mode == "free" else 0.0
+        v_p = float(u_applied[1])
+        mbs.SetLoadParameter(
+            sys_.motor_load, "loadVector", [0.0, 0.0, rig.hub.torque_constant * v_m]
+        )
+        # G3 moment pair: -face_sign*c_a*v_p at the film end, +face_sign*c_a*v_p at its start.
+        moment = rig.actuator.face_sign * rig.actuator_moment_per_volt * v_p
+        mbs.SetLoadParameter(sys_.actuator_start_load, "loadVector", [0.0, 0.0, moment])
+        mbs.SetLoadParameter(sys_.actuator_end_load, "loadVector", [0.0, 0.0, -moment])
+
+        it = self._solver.it
+        t_end = self.time + dt
+        it.startTime = self.time
+        it.endTime = t_end
+        it.currentStepSize = h
+        it.maxStepSize = h
+        ok = self._solver.SolveSteps(mbs, self._settings)
+        if not ok or abs(it.currentTime - t_end) > 1e-9 * max(1.0, t_end):
+            reason = self._solver.GetErrorString().strip() or self._describe_failure()
+            self._failure = PlantError(it.currentTime, reason, self.time)
+            raise self._failure
+
+        self.time = t_end
+        self.u = np.array([v_m, v_p])
+        self.clipped = clipped
+        self.clip_count += int(clipped)
+        self._read_state()
+        return np.array([self.signals["v_theta"], self.signals["v_oc"]])
+
+    def _describe_failure(self) -> str:
+        conv = self._solver.conv
+        parts = []
+        if not conv.newtonConverged:
+            parts.append(
+                f"Newton did not converge within {self.max_newton_iterations} iterations "
+                f"(residual {conv.residual:.3g}, relative tolerance {self.newton_tolerance:g})"
+            )
+        if conv.newtonSolutionDiverged:
+            parts.append("Newton solution diverged")
+        if conv.linearSolverFailed:
+            parts.append(f"linear solver failed (row {conv.linearSolverCausingRow})")
+        if conv.massMatrixNotInvertible:
+            parts.append("mass matrix not invertible")
+        return "; ".join(parts) or "solver stopped before the end of the step"
+
+    # ------------------------------------------------------------------ state access
+    def _tip_idx(self) -> list[list[int]]:
+        i = self._sys.tip_mass_index
+        return [] if i is None else [[i, i + 1]]
+
+    def _read_state(self) -> None:
+        """Copy Exudyn's current state and derive the signals (only after success)."""
+        sd = self._sys.mbs.systemData
+        self._q = self._sys.reference + np.asarray(sd.GetODE2Coordinates())
+        self._v = np.asarray(sd.GetODE2Coordinates_t())
+        rig = self.rig
+        h = self._sys.hub_index
+        theta = float(self._q[h + 2])
+        tip = self._q[self._pos_idx[-1]]
+        c, s = math.cos(theta), math.sin(theta)
+        s_start, s_end = self._sys.sensor_nodes
+        slope_diff = slope_angle_difference(
+            self._q[self._slope_idx[s_start]], self._q[self._slope_idx[s_end]]
+        )
+        self.signals = {
+            "theta": theta,
+            "theta_rate": float(self._v[h + 2]),
+            "tip_deflection": float(-s * tip[0] + c * tip[1]),
+            "v_theta": rig.hub.encoder_gain * theta,
+            # G4: v_oc = -face_sign * s_c * (slope(end) - slope(start)).
+            "v_oc": -rig.sensor.face_sign * rig.sensor_volts_per_radian * slope_diff,
+            "v_m": float(self.u[0]),
+            "v_p": float(self.u[1]),
+            "slope_difference": slope_diff,
+            "tip_x": float(c * tip[0] + s * tip[1]),
+        }
+
+    def beam_shape(self, points_per_element: int = 8) -> np.ndarray:
+        """The deformed centre line in world coordinates (last good state).
+
+        Parameters
+        ----------
+        points_per_element : int, default 8
+            Interpolation points per element (the cable's own cubic Hermite shape).
+
+        Returns
+        -------
+        ndarray, shape (n_elements * points_per_element + 1, 2)
+            x, y from root to tip, m.
+        """
+        if isinstance(points_per_element, bool) or not isinstance(points_per_element, int):
+            raise ValueError(f"points_per_element must be an integer, got {points_per_element!r}")
+        if points_per_element < 1:
+            raise ValueError(f"points_per_element must be >= 1, got {points_per_element!r}")
+        return centre_line(
+            self._q[self._pos_idx], self._q[self._slope_idx], self._sys.lengths, points_per_element
+        )
+
+    def node_positions(self) -> np.ndarray:
+        """Nodal positions in world coordinates, m, shape (n_elements + 1, 2)."""
+        return self._q[self._pos_idx].copy()
+
+    def angular_momentum(self) -> float:
+        """Total angular momentum of hub, beam and tip mass about the joint axis, kg m^2/s."""
+        rig = self.rig
+        h = self._sys.hub_index
+        total = rig.hub.inertia * float(self._v[h + 2])
+        total += angular_momentum(
+            self._q[self._pos_idx],
+            self._q[self._slope_idx],
+            self._v[self._pos_idx],
+            self._v[self._slope_idx],
+            self._sys.lengths,
+            rig.beam.mass_per_length,
+        )
+        i = self._sys.tip_mass_index
+        if i is not None:
+            r, v = self._q[i : i + 2], self._v[i : i + 2]
+            total += rig.tip_mass * float(r[0] * v[1] - r[1] * v[0])
+        return total
+
+    def solver_statistics(self) -> dict[str, int]:
+        """Counters since reset: integrator steps, Newton iterations, Jacobians."""
+        it = self._solver.it
+        return {
+            "newton_iterations": int(it.newtonStepsCount),
+            "jacobians": int(it.newtonJacobiCount),
+        }
+
+    # ------------------------------------------------------------------ analysis
+    def natural_frequencies(self, hub: str = "clamped", n: int = 4) -> np.ndarray:
+        """Undamped frequencies of the undeformed state from Exudyn's eigenvalue analysis.
+
+        Exudyn linearizes the constrained system about the straight, resting beam and
+        projects it onto the constraint null space (``ComputeODE2Eigenvalues``).
+
+        Parameters
+        ----------
+        hub : {"clamped", "free"}
+            ``"clamped"``: hub angle fixed (the cantilever of (15) and Table I, E5).
+            ``"free"``: hub free on its joint; the rigid-body mode is dropped.
+        n : int, default 4
+            How many of the lowest flexible frequencies to return. They are the lowest of
+            the whole beam model, so past the first axial mode (about 7.9e3 rad/s for the
+            paper's rig, above bending mode 17) axial modes are among them.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            rad/s, ascending.
+        """
+        if hub not in _HUB_BC:
+            raise ValueError(f"hub must be one of {_HUB_BC}, got {hub!r}")
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        if hub not in self._frequency_cache:
+            sys_ = build_system(self.rig, self.node_x, hub=hub)
+            eig, _ = sys_.mbs.ComputeODE2Eigenvalues()
+            omega = np.sort(np.sqrt(np.abs(np.asarray(eig))))
+            if hub == "free":
+                omega = omega[1:]  # the hub's rigid rotation (omega ~ 0)
+            self._frequency_cache[hub] = omega
+        omega = self._frequency_cache[hub]
+        if n > len(omega):
+            raise ValueError(f"n must be <= {len(omega)} for this mesh, got {n!r}")
+        return omega[:n].copy()
+
+    # ------------------------------------------------------------------ helpers
+    def _static_pluck(self, force: float, theta0: float) -> np.ndarray:
+        """ODE2 displacements of the static deflection under a tip force (hub held)."""
+        sys_ = self._build("clamped", damping=False, tip_force=True)
+        mbs = sys_.mbs
+        direction = np.array([-math.sin(theta0), math.cos(theta0)])
+        mbs.SetLoadParameter(sys_.tip_force_load, "loadVector", [*(force * direction), 0.0])
+        ss = exu.SimulationSettings()
+        ss.solution.file.write = False
+        ss.solution.sensors.active = False
+        ss.staticSolver.verboseMode = 0
+        ss.staticSolver.newton.relativeTolerance = 1e-9
+        ss.staticSolver.numberOfLoadSteps = 10
+        ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+        solver = exu.MainSolverStatic()
+        if not solver.SolveSystem(mbs, ss):
+            raise PlantError(0.0, "static pre-deflection under the tip force failed", 0.0)
+        q = np.asarray(mbs.systemData.GetODE2Coordinates())
+        if q.shape != self._sys.reference.shape:  # pragma: no cover - same builder
+            raise RuntimeError("static helper system has a different coordinate layout")
+        return q
