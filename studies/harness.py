@@ -1,0 +1,269 @@
+"""The closed loop: a controller samples a plant every Ts, its output held in between (ZOH).
+
+Timing: at ``t_k = k Ts`` the controller reads ``y_k`` (the plant's measurement at
+``t_k``, plus optional seeded noise) and returns ``u_k``; the plant then advances from
+``t_k`` to ``t_{k+1}`` with ``u_k`` held (in ``substeps`` equal plant steps, each
+recorded). So ``u_k`` depends on ``y_k`` but acts only after ``t_k``: no algebraic loop,
+one sample of computational delay is not modelled (as in the paper's simulation).
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+
+from studies.plant import Plant
+from studies.trajectory import Trajectory
+
+__all__ = ["Controller", "OpenLoop", "simulate"]
+
+
+class Controller(Protocol):
+    """What :func:`simulate` needs from a controller (``mpc.LinearMPC``, ``mpc.PIController``)."""
+
+    def reset(self, u0: np.ndarray | None = None) -> None:
+        """Forget the past; start from input ``u0`` (V) or zero."""
+        ...
+
+    def step(self, y_measured: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        """Return u = [v_m, v_p] (V) from y = [v_theta, v_oc] (V) and the reference."""
+        ...
+
+
+class OpenLoop:
+    """A 'controller' that plays a given input signal, for open-loop tests (Figs. 4, 5).
+
+    Parameters
+    ----------
+    u_of_t : callable
+        ``u_of_t(t) -> [v_m, v_p]`` in V, evaluated at the sample instants.
+    Ts : float
+        Sample time the harness will use, s (to know t from the step count).
+    """
+
+    def __init__(self, u_of_t: Callable[[float], Any], Ts: float) -> None:
+        self._u_of_t = u_of_t
+        self._Ts = float(Ts)
+        self._k = 0
+
+    def reset(self, u0: np.ndarray | None = None) -> None:
+        self._k = 0
+
+    def step(self, y_measured: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        u = np.asarray(self._u_of_t(self._k * self._Ts), dtype=float)
+        self._k += 1
+        return u
+
+
+def _check_positive(name: str, value: float) -> float:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not (math.isfinite(value) and value > 0)
+    ):
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
+def simulate(
+    plant: Plant,
+    controller: Controller,
+    reference: Any,
+    duration: float,
+    Ts: float,
+    *,
+    substeps: int = 1,
+    shape_interval: float | None = None,
+    noise_std: Any = None,
+    seed: int = 0,
+    meta: dict[str, Any] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Trajectory:
+    """Run ``controller`` on ``plant`` for ``duration`` seconds at sample time ``Ts``.
+
+    Parameters
+    ----------
+    plant : Plant
+        Anything implementing :class:`studies.plant.Plant`; it is reset first.
+    controller : Controller
+        ``reset(u0)`` and ``step(y, reference) -> u``; reset first. If it has a ``last``
+        attribute (``mpc.LinearMPC``), its per-step record is logged.
+    reference : array_like or callable
+        The reference passed to ``controller.step``: a constant array (e.g.
+        ``[v_theta_ref, 0]`` in V), or ``reference(t) -> array`` evaluated at each t_k.
+    duration : float
+        Run length, s; a whole number of samples (``duration / Ts`` is rounded).
+    Ts : float
+        Controller sample time, s.
+    substeps : int, default 1
+        Plant steps per sample (each recorded): a finer plant record, same ZOH input.
+    shape_interval : float, optional
+        Record ``plant.beam_shape()`` every this many seconds (needs a plant with
+        ``beam_shape``), s; None records none.
+    noise_std : array_like, shape (2,), optional
+        Standard deviation of white measurement noise on [v_theta, v_oc], V.
+    seed : int, default 0
+        Seed of the noise generator (the run is reproducible).
+    meta : dict, optional
+        Labels stored in the trajectory (JSON-serialisable).
+    progress : callable, optional
+        ``progress(k, K)`` called after every sample.
+
+    Returns
+    -------
+    Trajectory
+        If the plant or the controller raises mid-run, the trajectory holds everything up
+        to the failure and ``error`` says where (time) and why; nothing is lost.
+    """
+    Ts = _check_positive("Ts", Ts)
+    duration = _check_positive("duration", duration)
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+    n_samples = round(duration / Ts)
+    if n_samples < 1 or abs(n_samples * Ts - duration) > 1e-9 * duration:
+        raise ValueError(
+            f"duration must be a whole number of samples of Ts = {Ts} s, got {duration!r} s"
+        )
+    if shape_interval is not None:
+        shape_interval = _check_positive("shape_interval", shape_interval)
+        if not hasattr(plant, "beam_shape"):
+            raise ValueError("shape_interval needs a plant with beam_shape()")
+    ref_fn: Callable[[float], np.ndarray]
+    if callable(reference):
+        ref_fn = reference
+    else:
+        ref_const = np.asarray(reference, dtype=float)
+        if ref_const.ndim == 0 or not np.all(np.isfinite(ref_const)):
+            raise ValueError(f"reference must be a finite array or a callable, got {reference!r}")
+        ref_fn = lambda t: ref_const  # noqa: E731
+    noise = None
+    if noise_std is not None:
+        noise = np.asarray(noise_std, dtype=float)
+        if noise.shape != (2,) or np.any(~np.isfinite(noise)) or np.any(noise < 0):
+            raise ValueError(f"noise_std must be 2 non-negative numbers in V, got {noise_std!r}")
+    rng = np.random.default_rng(seed)
+    dt = Ts / substeps
+
+    plant.reset()
+    controller.reset()
+    n_rec = n_samples * substeps + 1
+    names = list(plant.signals)
+    rec = np.full((n_rec, len(names)), np.nan)
+    rec_time = np.full(n_rec, np.nan)
+    rec[0] = [plant.signals[k] for k in names]
+    rec_time[0] = 0.0
+    y_meas = np.full((n_samples, 2), np.nan)
+    u_cmd = np.full((n_samples, 2), np.nan)
+    refs: np.ndarray | None = None
+    status: list[str] = []
+    ctrl: dict[str, np.ndarray] = {}
+    shapes: list[np.ndarray] = []
+    shape_times: list[float] = []
+    next_shape = 0.0
+    error: str | None = None
+    i_rec = 0
+    k_done = 0
+
+    def take_shape(t: float) -> None:
+        nonlocal next_shape
+        shapes.append(np.asarray(plant.beam_shape(), dtype=float))  # type: ignore[attr-defined]
+        shape_times.append(t)
+        next_shape += shape_interval  # type: ignore[operator]
+
+    if shape_interval is not None:
+        take_shape(0.0)
+
+    wall0 = _time.perf_counter()
+    for k in range(n_samples):
+        t_k = k * Ts
+        sig = plant.signals
+        y = np.array([sig["v_theta"], sig["v_oc"]])
+        if noise is not None:
+            y = y + noise * rng.standard_normal(2)
+        r_k = np.asarray(ref_fn(t_k), dtype=float)
+        try:
+            u = np.asarray(controller.step(y, r_k), dtype=float)
+        except Exception as exc:
+            error = f"controller failed at t = {t_k:.6g} s (sample {k}): {exc}"
+            break
+        if refs is None:
+            refs = np.full((n_samples, *r_k.shape), np.nan)
+        y_meas[k], u_cmd[k], refs[k] = y, u, r_k
+        last = getattr(controller, "last", None)
+        status.append(_record_controller(ctrl, last, k, n_samples))
+        try:
+            for _ in range(substeps):
+                plant.step(u, dt)
+                i_rec += 1
+                rec_time[i_rec] = plant.time
+                sig = plant.signals
+                rec[i_rec] = [sig[name] for name in names]
+        except Exception as exc:
+            error = f"plant failed during sample {k} (t = {t_k:.6g} s): {exc}"
+            k_done = k + 1
+            break
+        k_done = k + 1
+        if shape_interval is not None and plant.time >= next_shape - 1e-9 * Ts:
+            take_shape(plant.time)
+        if progress is not None:
+            progress(k + 1, n_samples)
+    wall = _time.perf_counter() - wall0
+
+    n_keep = i_rec + 1
+    info = dict(meta or {})
+    info.update(
+        {
+            "duration": duration,
+            "substeps": substeps,
+            "wall_time_s": wall,
+            "clip_count": int(getattr(plant, "clip_count", 0)),
+        }
+    )
+    traj = Trajectory(
+        Ts=Ts,
+        time=rec_time[:n_keep],
+        signals={name: rec[:n_keep, j] for j, name in enumerate(names)},
+        sample_time=np.arange(k_done) * Ts,
+        measurement=y_meas[:k_done],
+        command=u_cmd[:k_done],
+        reference=(refs[:k_done] if refs is not None else np.zeros((0, 2))),
+        qp_status=status[:k_done],
+        shape_time=np.array(shape_times),
+        beam_shapes=(np.array(shapes) if shapes else np.zeros((0, 0, 2))),
+        meta=info,
+        error=error,
+        **{name: values[:k_done] for name, values in ctrl.items()},
+    )
+    return traj
+
+
+# MPC step-record attribute -> trajectory array name.
+_RECORD_FIELDS = {
+    "predicted_outputs": "predicted_outputs",
+    "planned_inputs": "planned_inputs",
+    "x_hat": "x_hat",
+    "iterations": "qp_iterations",
+    "solve_time_us": "qp_solve_time_us",
+    "step_time_us": "step_time_us",
+    "solved": "qp_solved",
+}
+
+
+def _record_controller(store: dict[str, np.ndarray], last: Any, k: int, n: int) -> str:
+    """Copy the controller's last step record into preallocated arrays; return its status."""
+    if last is None:
+        return ""
+    for attr, name in _RECORD_FIELDS.items():
+        value = getattr(last, attr, None)
+        if value is None:
+            continue
+        arr = np.asarray(value)
+        if name not in store:
+            dtype = bool if name == "qp_solved" else float
+            store[name] = np.zeros((n, *arr.shape), dtype=dtype)
+        store[name][k] = arr
+    return str(getattr(last, "status", ""))
