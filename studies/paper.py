@@ -1,0 +1,560 @@
+"""The main job: reproduce the paper (Table I, Figs. 4 to 8) on the reduced process and the FEM.
+
+``run_paper(PaperSetup(rig), out_dir)`` runs every simulation the paper shows, on the paper's
+own 4-mode process model (as the paper did) and on the finite-element truth, and writes:
+``table1.csv``, ``fig4_motor_step`` ... ``fig8_mpc_voltages`` (``.png`` and ``.csv``),
+``summary.md``, ``summary.json``, ``paper.rrd`` and every run as ``runs/<plant>_<run>.npz``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fem_plant.rig import RigSpec
+from reduced_model import AssumedModesModel, LinearPlant, clamped_free_roots
+from studies.harness import OpenLoop, simulate
+from studies.metrics import METRIC_UNITS, positioning_metrics
+from studies.plant import Plant
+from studies.trajectory import Trajectory
+
+__all__ = ["PLANT_KINDS", "PaperSetup", "make_paper_controllers", "make_plant", "run_paper"]
+
+PLANT_KINDS = ("reduced", "fem")
+
+# Table I of the paper as printed (lambda_i L and omega_i in rad/s).
+TABLE_I_PRINTED = {
+    "lambda_L": (1.8751, 4.6940, 7.8547, 10.9955),
+    "omega": (9.7474, 61.0838, 171.0406, 335.1738),
+}
+
+
+@dataclass(frozen=True)
+class PaperSetup:
+    """Everything the paper's simulations depend on, with the paper's values as defaults.
+
+    Attributes
+    ----------
+    rig : RigSpec
+        The rig (default :meth:`RigSpec.paper`).
+    Ts : float
+        Controller sample time, s (G5: 0.01).
+    set_point_deg : float
+        Positioning set point, degrees (the paper: 57; G8).
+    process_modes : int
+        Modes of the reduced 'process' model (the paper: 4).
+    predictor_modes : int
+        Modes of the MPC's predictor (the paper: 1).
+    p, m : int
+        Prediction and control horizons (the paper: 70 and 5).
+    closed_loop_duration : float
+        Length of the positioning runs (Figs. 6 to 8), s.
+    motor_step_voltage, actuator_step_voltage : float
+        Open-loop step sizes (Figs. 4 and 5: 40 V and 200 V), V.
+    open_loop_duration : float
+        Length of the open-loop runs, s.
+    fem_elements : int or None
+        Elements of the FEM beam; None takes the plant's default mesh.
+    shape_interval : float
+        How often beam shapes are recorded for the Rerun recording, s.
+    """
+
+    rig: RigSpec
+    Ts: float = 0.01
+    set_point_deg: float = 57.0
+    process_modes: int = 4
+    predictor_modes: int = 1
+    p: int = 70
+    m: int = 5
+    closed_loop_duration: float = 5.0
+    motor_step_voltage: float = 40.0
+    actuator_step_voltage: float = 200.0
+    open_loop_duration: float = 2.0
+    fem_elements: int | None = None
+    shape_interval: float = 0.02
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.rig, RigSpec):
+            raise ValueError(f"rig must be a RigSpec, got {type(self.rig).__name__}")
+        for name in ("Ts", "closed_loop_duration", "open_loop_duration", "shape_interval"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive time in s, got {value!r}")
+        for name in ("process_modes", "predictor_modes", "p", "m"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if self.m > self.p:
+            raise ValueError(f"m must not exceed p, got m = {self.m}, p = {self.p}")
+        if not (math.isfinite(self.set_point_deg) and self.set_point_deg != 0.0):
+            raise ValueError(f"set_point_deg must be finite and non-zero, got {self.set_point_deg}")
+
+    @property
+    def set_point_rad(self) -> float:
+        """The set point, rad (57 degrees = 0.9948 rad)."""
+        return math.radians(self.set_point_deg)
+
+    @property
+    def reference(self) -> np.ndarray:
+        """Output reference [v_theta, v_oc], V: encoder voltage of the set point, no strain."""
+        return np.array([self.rig.hub.encoder_gain * self.set_point_rad, 0.0])
+
+
+def make_plant(kind: str, setup: PaperSetup) -> Plant:
+    """A fresh plant: ``"reduced"`` (the paper's N-mode process) or ``"fem"`` (the truth)."""
+    if kind == "reduced":
+        return LinearPlant(AssumedModesModel(setup.rig, setup.process_modes))
+    if kind == "fem":
+        from fem_plant import FemPlant  # Exudyn is imported only when the FEM is used
+
+        if setup.fem_elements is None:
+            return FemPlant(setup.rig)
+        return FemPlant(setup.rig, n_elements=setup.fem_elements)
+    raise ValueError(f"plant must be one of {PLANT_KINDS}, got {kind!r}")
+
+
+def make_paper_controllers(setup: PaperSetup) -> dict[str, Any]:
+    """The paper's two controllers: the MPC on the 1-mode predictor, and the PI baseline."""
+    from mpc import LinearMPC, PIController
+
+    rig = setup.rig
+    predictor = AssumedModesModel(rig, setup.predictor_modes).discretize(setup.Ts)
+    amp = rig.amplifier
+    mpc = LinearMPC(predictor, p=setup.p, m=setup.m, u_min=amp.lower, u_max=amp.upper)
+    pi = PIController.symmetric_optimum(
+        rig, setup.Ts, u_min=amp.motor_voltage_min, u_max=amp.motor_voltage_max
+    )
+    return {"mpc": mpc, "pi": pi}
+
+
+class _Progress:
+    """Stage lines with elapsed time, and a per-run percentage, on stderr."""
+
+    def __init__(self, n_stages: int, quiet: bool, stream: Any = None) -> None:
+        import sys
+
+        self.n, self.i, self.quiet = n_stages, 0, quiet
+        self.stream = stream if stream is not None else sys.stderr
+        self.t0 = time.perf_counter()
+        self._last_pct = -1
+
+    def stage(self, text: str) -> None:
+        self.i += 1
+        self._last_pct = -1
+        if not self.quiet:
+            elapsed = time.perf_counter() - self.t0
+            print(f"[{self.i}/{self.n}] {elapsed:6.1f} s  {text}", file=self.stream, flush=True)
+
+    def run(self, k: int, n: int) -> None:
+        pct = (100 * k) // n
+        if self.quiet or pct // 25 == self._last_pct // 25:
+            return
+        self._last_pct = pct
+        end = "\n" if k == n else ""
+        print(f"\r        {pct:3d} %", end=end, file=self.stream, flush=True)
+
+
+def run_paper(
+    setup: PaperSetup,
+    out_dir: str | Path,
+    plants: Sequence[str] = PLANT_KINDS,
+    *,
+    quiet: bool = False,
+    spawn: bool = False,
+    progress_stream: Any = None,
+) -> dict[str, Any]:
+    """Run the paper's study and write every output to ``out_dir``.
+
+    Parameters
+    ----------
+    setup : PaperSetup
+        Rig and the paper's settings.
+    out_dir : path
+        Output folder (created).
+    plants : sequence of {"reduced", "fem"}
+        Which plants to run on.
+    quiet : bool
+        No progress output.
+    spawn : bool
+        Also open the Rerun viewer on the recording.
+
+    Returns
+    -------
+    dict
+        The content of ``summary.json``.
+    """
+    plants = tuple(plants)
+    for kind in plants:
+        if kind not in PLANT_KINDS:
+            raise ValueError(f"plant must be one of {PLANT_KINDS}, got {kind!r}")
+    if not plants:
+        raise ValueError("plants must name at least one plant")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "runs").mkdir(exist_ok=True)
+    wall0 = time.perf_counter()
+    prog = _Progress(2 + 4 * len(plants), quiet, progress_stream)
+
+    prog.stage("Table I: modal frequencies")
+    table = _table_one(setup, plants)
+    _write_table_one(out / "table1.csv", table)
+
+    runs: dict[str, Trajectory] = {}
+    rig = setup.rig
+    open_loop = {
+        "open_loop_motor": (setup.motor_step_voltage, 0.0),
+        "open_loop_actuator": (0.0, setup.actuator_step_voltage),
+    }
+    for kind in plants:
+        for name, u_step in open_loop.items():
+            prog.stage(f"{kind}: {name.replace('_', ' ')} step {max(u_step):g} V")
+            u = np.array(u_step)
+            runs[f"{kind}/{name}"] = simulate(
+                make_plant(kind, setup),
+                OpenLoop(lambda t, u=u: u, setup.Ts),
+                setup.reference,
+                setup.open_loop_duration,
+                setup.Ts,
+                shape_interval=setup.shape_interval if kind == "fem" else None,
+                meta={"plant": kind, "run": name},
+                progress=prog.run,
+            )
+        for ctrl_name in ("mpc", "pi"):
+            prog.stage(f"{kind}: {ctrl_name.upper()} positioning to {setup.set_point_deg:g} deg")
+            controller = make_paper_controllers(setup)[ctrl_name]
+            runs[f"{kind}/{ctrl_name}"] = simulate(
+                make_plant(kind, setup),
+                controller,
+                setup.reference,
+                setup.closed_loop_duration,
+                setup.Ts,
+                shape_interval=setup.shape_interval if kind == "fem" else None,
+                meta={"plant": kind, "run": ctrl_name, "set_point_rad": setup.set_point_rad},
+                progress=prog.run,
+            )
+
+    metrics = {
+        key: positioning_metrics(traj, setup.set_point_rad, rig.amplifier)
+        for key, traj in runs.items()
+        if key.split("/")[1] in ("mpc", "pi")
+    }
+    for key, traj in runs.items():
+        traj.save(out / "runs" / f"{key.replace('/', '_')}.npz")
+
+    prog.stage("figures, summary and Rerun recording")
+    figures = _write_figures(out, runs, setup, plants)
+    from studies.recording import write_recording
+
+    write_recording(out / "paper.rrd", runs, rig, set_point=setup.set_point_rad, spawn=spawn)
+    summary = {
+        "setup": _setup_dict(setup),
+        "plants": list(plants),
+        "table1": table,
+        "metrics": metrics,
+        "metric_units": METRIC_UNITS,
+        "errors": {k: t.error for k, t in runs.items() if t.error is not None},
+        "figures": figures,
+        "paragraphs": _paragraphs(table, runs, metrics, setup, plants),
+        "wall_time_s": time.perf_counter() - wall0,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    (out / "summary.md").write_text(_summary_markdown(summary))
+    if not quiet:
+        print(
+            f"done in {summary['wall_time_s']:.1f} s; results in {out}",
+            file=prog.stream,
+            flush=True,
+        )
+    return summary
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def _setup_dict(setup: PaperSetup) -> dict[str, Any]:
+    d = asdict(setup)
+    d["rig"] = setup.rig.to_dict()
+    return d
+
+
+# ---------------------------------------------------------------------- Table I
+def _table_one(setup: PaperSetup, plants: Sequence[str]) -> dict[str, list[float]]:
+    rig = setup.rig
+    beam = rig.beam
+    roots = clamped_free_roots(4)
+    wave_speed = math.sqrt(beam.bending_stiffness / beam.mass_per_length)
+    table: dict[str, list[float]] = {
+        "mode": [1.0, 2.0, 3.0, 4.0],
+        "lambda_L": roots.tolist(),
+        "lambda_L_paper": list(TABLE_I_PRINTED["lambda_L"]),
+        "omega_clamped_closed_form": (wave_speed * (roots / beam.length) ** 2).tolist(),
+        "omega_clamped_paper": list(TABLE_I_PRINTED["omega"]),
+        "omega_free_reduced_N4": AssumedModesModel(rig, 4).natural_frequencies()[:4].tolist(),
+        "omega_free_reduced_N8": AssumedModesModel(rig, 8).natural_frequencies()[:4].tolist(),
+        "omega_free_reduced_paper_coupling": AssumedModesModel(rig, 8, coupling="paper")
+        .natural_frequencies()[:4]
+        .tolist(),
+    }
+    if "fem" in plants:
+        fem = make_plant("fem", setup)
+        table["omega_clamped_fem"] = fem.natural_frequencies(hub="clamped", n=4).tolist()  # type: ignore[attr-defined]
+        table["omega_free_fem"] = fem.natural_frequencies(hub="free", n=4).tolist()  # type: ignore[attr-defined]
+    return table
+
+
+def _write_table_one(path: Path, table: dict[str, list[float]]) -> None:
+    names = list(table)
+    data = np.column_stack([table[n] for n in names])
+    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+
+
+# ---------------------------------------------------------------------- figures
+def _columns_csv(path: Path, columns: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    """CSV of several (time, value) series on the longest time grid (NaN-padded)."""
+    longest = max((t for t, _ in columns.values()), key=len)
+    data = [longest]
+    for _, v in columns.values():
+        col = np.full(longest.shape, np.nan)
+        col[: v.size] = v
+        data.append(col)
+    header = ",".join(["time_s", *columns])
+    np.savetxt(path, np.column_stack(data), delimiter=",", header=header, comments="", fmt="%.10g")
+
+
+_STYLE = {"reduced": {"color": "tab:blue"}, "fem": {"color": "tab:red"}}
+_LABEL = {"reduced": "4-mode reduced process", "fem": "FEM truth"}
+
+
+def _write_figures(
+    out: Path, runs: dict[str, Trajectory], setup: PaperSetup, plants: Sequence[str]
+) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written: list[str] = []
+
+    def save(fig: Any, name: str, columns: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+        fig.tight_layout()
+        fig.savefig(out / f"{name}.png", dpi=120)
+        plt.close(fig)
+        _columns_csv(out / f"{name}.csv", columns)
+        written.append(name)
+
+    label = _LABEL | {"reduced": f"{setup.process_modes}-mode reduced process"}
+    for fig_name, run, title in (
+        ("fig4_motor_step", "open_loop_motor", f"{setup.motor_step_voltage:g} V motor step"),
+        (
+            "fig5_actuator_step",
+            "open_loop_actuator",
+            f"{setup.actuator_step_voltage:g} V actuator step",
+        ),
+    ):
+        fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+        cols = {}
+        for kind in plants:
+            tr = runs[f"{kind}/{run}"]
+            ax1.plot(tr.time, tr.theta, label=label[kind], **_STYLE[kind])
+            ax2.plot(tr.time, tr.signals["v_oc"] * 1e3, label=label[kind], **_STYLE[kind])
+            cols[f"{kind}_theta_rad"] = (tr.time, tr.theta)
+            cols[f"{kind}_v_oc_V"] = (tr.time, tr.signals["v_oc"])
+        ax1.set_ylabel("joint angle theta (rad)")
+        ax2.set_ylabel("sensor voltage v_oc (mV)")
+        ax2.set_xlabel("time (s)")
+        ax1.set_title(f"Open loop: {title}")
+        ax1.legend()
+        for ax in (ax1, ax2):
+            ax.grid(alpha=0.3)
+        save(fig, fig_name, cols)
+
+    dash = {"mpc": "-", "pi": "--"}
+    for fig_name, signal, scale, ylabel in (
+        ("fig6_joint_angle", "theta", 180.0 / math.pi, "joint angle theta (deg)"),
+        ("fig7_tip_displacement", "tip_deflection", 1e3, "tip displacement w(L) (mm)"),
+    ):
+        fig, ax = plt.subplots(figsize=(7, 4))
+        cols = {}
+        for kind in plants:
+            for ctrl in ("mpc", "pi"):
+                tr = runs[f"{kind}/{ctrl}"]
+                ax.plot(
+                    tr.time,
+                    tr.signals[signal] * scale,
+                    dash[ctrl],
+                    label=f"{ctrl.upper()}, {label[kind]}",
+                    **_STYLE[kind],
+                )
+                cols[f"{kind}_{ctrl}_{signal}"] = (tr.time, tr.signals[signal])
+        if signal == "theta":
+            ax.axhline(setup.set_point_deg, color="k", lw=0.8, alpha=0.5, label="set point")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(ylabel)
+        ax.set_title("MPC (line) vs PI (dashed)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        save(fig, fig_name, cols)
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    cols = {}
+    amp = setup.rig.amplifier
+    for kind in plants:
+        tr = runs[f"{kind}/mpc"]
+        ax1.step(tr.sample_time, tr.command[:, 0], where="post", label=label[kind], **_STYLE[kind])
+        ax2.step(tr.sample_time, tr.command[:, 1], where="post", label=label[kind], **_STYLE[kind])
+        cols[f"{kind}_v_m_V"] = (tr.sample_time, tr.command[:, 0])
+        cols[f"{kind}_v_p_V"] = (tr.sample_time, tr.command[:, 1])
+    for ax, lo, hi in (
+        (ax1, amp.motor_voltage_min, amp.motor_voltage_max),
+        (ax2, amp.piezo_voltage_min, amp.piezo_voltage_max),
+    ):
+        ax.axhline(lo, color="k", lw=0.6, ls=":")
+        ax.axhline(hi, color="k", lw=0.6, ls=":")
+        ax.grid(alpha=0.3)
+    ax1.set_ylabel("motor voltage v_m (V)")
+    ax2.set_ylabel("actuator voltage v_p (V)")
+    ax2.set_xlabel("time (s)")
+    ax1.set_title("MPC inputs (dotted: amplifier limits)")
+    ax1.legend()
+    save(fig, "fig8_mpc_voltages", cols)
+    return written
+
+
+# ---------------------------------------------------------------------- summary text
+def _fmt(value: float, unit: str = "", digits: int = 3) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    return f"{value:.{digits}g}{(' ' + unit) if unit else ''}"
+
+
+def _paragraphs(
+    table: dict[str, list[float]],
+    runs: dict[str, Trajectory],
+    metrics: dict[str, dict[str, Any]],
+    setup: PaperSetup,
+    plants: Sequence[str],
+) -> dict[str, str]:
+    w_cf = table["omega_clamped_closed_form"]
+    w_fr = table["omega_free_reduced_N8"]
+    text = {}
+
+    def listing(values: Sequence[float], spec: str = ".3f") -> str:
+        return ", ".join(format(v, spec) for v in values)
+
+    line = (
+        f"Table I. The clamped-free roots lambda_i L are {listing(table['lambda_L'], '.4f')} "
+        f"and (15) gives clamped omega_i = {listing(w_cf)} rad/s (the paper prints "
+        f"{listing(table['omega_clamped_paper'], 'g')}). These are cantilever frequencies "
+        f"(E5): with the hub free the reduced model (N = 8) gives {listing(w_fr)} rad/s, and "
+        f"the paper's printed coupling (E1) would give "
+        f"{table['omega_free_reduced_paper_coupling'][0]:.3f} rad/s for the first."
+    )
+    if "omega_free_fem" in table:
+        w_fem = table["omega_free_fem"]
+        rel = [100 * (a / b - 1) for a, b in zip(w_fem, w_fr, strict=True)]
+        line += (
+            f" The FEM gives free-hub {listing(w_fem)} rad/s "
+            f"({listing(rel, '+.2f')} % from the reduced model)."
+        )
+    text["table1"] = line
+
+    for fig, run, what in (
+        ("fig4_motor_step", "open_loop_motor", f"{setup.motor_step_voltage:g} V on the motor"),
+        (
+            "fig5_actuator_step",
+            "open_loop_actuator",
+            f"{setup.actuator_step_voltage:g} V on the actuator",
+        ),
+    ):
+        parts = []
+        for kind in plants:
+            tr = runs[f"{kind}/{run}"]
+            parts.append(
+                f"{_LABEL[kind]}: theta({tr.time[-1]:.1f} s) = {tr.theta[-1]:.4g} rad, "
+                f"peak |v_oc| = {np.max(np.abs(tr.signals['v_oc'])) * 1e3:.3g} mV, "
+                f"peak |w(L)| = {np.max(np.abs(tr.tip_deflection)) * 1e3:.3g} mm"
+            )
+        text[fig] = f"Open loop, {what}. " + "; ".join(parts) + "."
+        if run == "open_loop_actuator":
+            text[fig] += (
+                " As the paper says, the actuator barely moves the joint; the sensor rings "
+                "at the first free-hub frequency."
+            )
+
+    for fig, keys in (
+        ("fig6_joint_angle", ("settling_time_s", "overshoot_percent", "steady_state_error_rad")),
+        ("fig7_tip_displacement", ("peak_tip_deflection_m", "residual_vibration_m")),
+        ("fig8_mpc_voltages", ("peak_v_m_V", "peak_v_p_V", "bound_violations")),
+    ):
+        parts = []
+        for kind in plants:
+            for ctrl in ("mpc", "pi") if fig != "fig8_mpc_voltages" else ("mpc",):
+                m = metrics[f"{kind}/{ctrl}"]
+                vals = ", ".join(f"{k} = {_fmt(m[k])}" for k in keys)
+                parts.append(f"{ctrl.upper()} on the {_LABEL[kind]}: {vals}")
+        text[fig] = "; ".join(parts) + "."
+        if fig == "fig7_tip_displacement":
+            for kind in plants:
+                mpc, pi = metrics[f"{kind}/mpc"], metrics[f"{kind}/pi"]
+                if pi["residual_vibration_m"] > 0 and pi["peak_tip_deflection_m"] > 0:
+                    text[fig] += (
+                        f" On the {_LABEL[kind]} the MPC's peak tip deflection is "
+                        f"{mpc['peak_tip_deflection_m'] / pi['peak_tip_deflection_m']:.2f} x "
+                        f"the PI's and its residual vibration "
+                        f"{mpc['residual_vibration_m'] / pi['residual_vibration_m']:.3f} x."
+                    )
+    return text
+
+
+def _summary_markdown(summary: dict[str, Any]) -> str:
+    setup = summary["setup"]
+    lines = [
+        "# Paper reproduction: summary",
+        "",
+        f"Rig: the paper's (Tables II-IV, MODELING.md G1-G8) unless `--config` changed it. "
+        f"Ts = {setup['Ts']} s, p = {setup['p']}, m = {setup['m']}, "
+        f"{setup['predictor_modes']}-mode predictor, {setup['process_modes']}-mode reduced "
+        f"process, set point {setup['set_point_deg']} deg. Plants: {', '.join(summary['plants'])}. "
+        f"Wall time {summary['wall_time_s']:.1f} s.",
+        "",
+        "## Table I",
+        "",
+    ]
+    table = summary["table1"]
+    names = [n for n in table if n != "mode"]
+    lines.append("| mode | " + " | ".join(names) + " |")
+    lines.append("|---" * (len(names) + 1) + "|")
+    for i in range(4):
+        lines.append(f"| {i + 1} | " + " | ".join(f"{table[n][i]:.4f}" for n in names) + " |")
+    lines += ["", summary["paragraphs"]["table1"], "", "## Positioning metrics", ""]
+    units = summary["metric_units"]
+    runs = list(summary["metrics"])
+    lines.append("| metric | unit | " + " | ".join(runs) + " |")
+    lines.append("|---" * (len(runs) + 2) + "|")
+    for key, unit in units.items():
+        row = [
+            _fmt(summary["metrics"][r][key], digits=4)
+            if not isinstance(summary["metrics"][r][key], bool)
+            else str(summary["metrics"][r][key])
+            for r in runs
+        ]
+        lines.append(f"| {key} | {unit} | " + " | ".join(row) + " |")
+    if summary["errors"]:
+        lines += ["", "## Runs that stopped early", ""]
+        lines += [f"- `{k}`: {v}" for k, v in summary["errors"].items()]
+    lines += ["", "## Figures", ""]
+    for fig in summary["figures"]:
+        lines += [f"### {fig}", "", f"![{fig}]({fig}.png)", "", summary["paragraphs"][fig], ""]
+    return "\n".join(lines) + "\n"
