@@ -78,8 +78,10 @@ def simulate(
     *,
     substeps: int = 1,
     shape_interval: float | None = None,
+    preview: int = 0,
     noise_std: Any = None,
     seed: int = 0,
+    abort: Callable[[dict[str, float]], str | None] | None = None,
     meta: dict[str, Any] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> Trajectory:
@@ -101,6 +103,10 @@ def simulate(
         Controller sample time, s.
     substeps : int, default 1
         Plant steps per sample (each recorded): a finer plant record, same ZOH input.
+    preview : int, default 0
+        0 passes the controller the reference at t_k, shape (n_y,). ``preview = P > 0``
+        passes the next P samples ``r(t_k + j Ts)``, j = 1..P, shape (P, n_y) (the MPC's
+        reference preview over its horizon). The reference is evaluated once, up front.
     shape_interval : float, optional
         Record ``plant.beam_shape()`` every this many seconds (needs a plant with
         ``beam_shape``), s; None records none.
@@ -108,6 +114,10 @@ def simulate(
         Standard deviation of white measurement noise on [v_theta, v_oc], V.
     seed : int, default 0
         Seed of the noise generator (the run is reproducible).
+    abort : callable, optional
+        ``abort(plant.signals) -> reason or None``, checked after every sample; a reason
+        stops the run (recorded in ``error`` as ``"aborted at t = ...: reason"``), e.g.
+        a divergence monitor.
     meta : dict, optional
         Labels stored in the trajectory (JSON-serialisable).
     progress : callable, optional
@@ -132,14 +142,20 @@ def simulate(
         shape_interval = _check_positive("shape_interval", shape_interval)
         if not hasattr(plant, "beam_shape"):
             raise ValueError("shape_interval needs a plant with beam_shape()")
-    ref_fn: Callable[[float], np.ndarray]
+    if isinstance(preview, bool) or not isinstance(preview, int) or preview < 0:
+        raise ValueError(f"preview must be an integer >= 0, got {preview!r}")
     if callable(reference):
-        ref_fn = reference
+        ref_grid = np.array(
+            [np.asarray(reference(k * Ts), dtype=float) for k in range(n_samples + preview)]
+        )
     else:
-        ref_const = np.asarray(reference, dtype=float)
-        if ref_const.ndim == 0 or not np.all(np.isfinite(ref_const)):
-            raise ValueError(f"reference must be a finite array or a callable, got {reference!r}")
-        ref_fn = lambda t: ref_const  # noqa: E731
+        ref_grid = np.broadcast_to(
+            np.asarray(reference, dtype=float), (n_samples + preview, *np.shape(reference))
+        )
+    if ref_grid.ndim != 2 or not np.all(np.isfinite(ref_grid)):
+        raise ValueError(
+            f"reference must be a finite 1-D array or a callable returning one, got {reference!r}"
+        )
     noise = None
     if noise_std is not None:
         noise = np.asarray(noise_std, dtype=float)
@@ -158,7 +174,6 @@ def simulate(
     rec_time[0] = 0.0
     y_meas = np.full((n_samples, 2), np.nan)
     u_cmd = np.full((n_samples, 2), np.nan)
-    refs: np.ndarray | None = None
     status: list[str] = []
     ctrl: dict[str, np.ndarray] = {}
     shapes: list[np.ndarray] = []
@@ -184,15 +199,13 @@ def simulate(
         y = np.array([sig["v_theta"], sig["v_oc"]])
         if noise is not None:
             y = y + noise * rng.standard_normal(2)
-        r_k = np.asarray(ref_fn(t_k), dtype=float)
+        r_k = ref_grid[k + 1 : k + 1 + preview] if preview else ref_grid[k]
         try:
             u = np.asarray(controller.step(y, r_k), dtype=float)
         except Exception as exc:
             error = f"controller failed at t = {t_k:.6g} s (sample {k}): {exc}"
             break
-        if refs is None:
-            refs = np.full((n_samples, *r_k.shape), np.nan)
-        y_meas[k], u_cmd[k], refs[k] = y, u, r_k
+        y_meas[k], u_cmd[k] = y, u
         last = getattr(controller, "last", None)
         status.append(_record_controller(ctrl, last, k, n_samples))
         try:
@@ -209,6 +222,11 @@ def simulate(
         k_done = k + 1
         if shape_interval is not None and plant.time >= next_shape - 1e-9 * Ts:
             take_shape(plant.time)
+        if abort is not None:
+            reason = abort(plant.signals)
+            if reason:
+                error = f"aborted at t = {plant.time:.6g} s: {reason}"
+                break
         if progress is not None:
             progress(k + 1, n_samples)
     wall = _time.perf_counter() - wall0
@@ -230,7 +248,7 @@ def simulate(
         sample_time=np.arange(k_done) * Ts,
         measurement=y_meas[:k_done],
         command=u_cmd[:k_done],
-        reference=(refs[:k_done] if refs is not None else np.zeros((0, 2))),
+        reference=np.array(ref_grid[:k_done]),
         qp_status=status[:k_done],
         shape_time=np.array(shape_times),
         beam_shapes=(np.array(shapes) if shapes else np.zeros((0, 0, 2))),

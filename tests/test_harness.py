@@ -217,3 +217,29 @@ def test_shape_interval_needs_beam_shape() -> None:
     plant = LinearPlant(AssumedModesModel(RigSpec.paper(), 1))
     with pytest.raises(ValueError, match="beam_shape"):
         simulate(plant, _CountingController(), [0, 0], 0.1, 0.01, shape_interval=0.05)
+
+
+def test_reference_preview_gives_the_next_samples() -> None:
+    seen = []
+
+    class Preview(_CountingController):
+        def step(self, y: np.ndarray, reference: np.ndarray) -> np.ndarray:
+            seen.append(reference.copy())
+            return super().step(y, reference)
+
+    traj = simulate(
+        _LoggingPlant(), Preview(), lambda t: np.array([t, 0.0]), 0.05, 0.01, preview=3
+    )
+    assert seen[0].shape == (3, 2)
+    # At t_k the preview is r(t_k + j Ts), j = 1..3; the record keeps r(t_k).
+    np.testing.assert_allclose(seen[2][:, 0], [0.03, 0.04, 0.05], atol=1e-12)
+    np.testing.assert_allclose(traj.reference[:, 0], np.arange(5) * 0.01, atol=1e-12)
+
+
+def test_abort_monitor_stops_the_run() -> None:
+    def monitor(signals: dict[str, float]) -> str | None:
+        return "theta beyond 0.035 rad" if signals["theta"] > 0.035 else None
+
+    traj = simulate(_LoggingPlant(), _CountingController(), [0.0, 0.0], 0.1, 0.01, abort=monitor)
+    assert traj.error == "aborted at t = 0.04 s: theta beyond 0.035 rad"
+    assert traj.time[-1] == pytest.approx(0.04)
