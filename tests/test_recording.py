@@ -1,0 +1,422 @@
+"""The Rerun recording, read back with Rerun's own catalog server and dataframe reader.
+
+Reference: the fabricated trajectories below (known arrays, no MPC and no FEM plant
+needed). Scalars are stored as float64 and compared to 1e-12 relative (the display unit
+factor is applied in a different order here than in the module); strips are stored as
+float32 by Rerun (LineStrip2D is a list of float32 pairs), so they are compared to the
+float32 resolution of the values (rtol 1e-6 plus a 1e-7 m floor).
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+import rerun.blueprint as rrb
+
+from fem_plant.rig import RigSpec
+from studies.recording import (
+    SERIES,
+    arc_length,
+    patch_lines,
+    points_along,
+    recording_blueprint,
+    write_recording,
+)
+from studies.trajectory import Trajectory
+
+TS = 0.02
+SUBSTEPS = 2
+HORIZON = 5
+SET_POINT = np.radians(57.0)
+F32 = {"rtol": 1e-6, "atol": 1e-7}
+
+
+def _ns(t: np.ndarray) -> np.ndarray:
+    return np.rint(np.asarray(t) * 1e9).astype(np.int64)
+
+
+def _bent_beam(theta: float, curvature: float, rig: RigSpec, n: int) -> np.ndarray:
+    """A circular arc of the beam's length from the root at angle theta: (n, 2), m."""
+    s = np.linspace(0.0, rig.beam.length, n)
+    if curvature == 0.0:
+        local = np.stack([s, np.zeros_like(s)], axis=1)
+    else:
+        local = np.stack([np.sin(curvature * s), 1.0 - np.cos(curvature * s)], axis=1) / curvature
+    local[:, 0] += rig.hub.radius
+    c, si = np.cos(theta), np.sin(theta)
+    return local @ np.array([[c, si], [-si, c]])
+
+
+def _trajectory(
+    rig: RigSpec, n_samples: int, *, controller: bool, shapes: bool, phase: float
+) -> Trajectory:
+    """A run with known, distinct signals on a plant record of SUBSTEPS steps per sample."""
+    time = np.arange(n_samples * SUBSTEPS + 1) * (TS / SUBSTEPS)
+    theta = SET_POINT * (1.0 - np.exp(-time / 0.3)) + 0.01 * np.sin(7 * time + phase)
+    signals = {
+        "theta": theta,
+        "theta_rate": np.gradient(theta, time),
+        "tip_deflection": 2e-3 * np.sin(11 * time + phase),
+        "v_theta": rig.hub.encoder_gain * theta,
+        "v_oc": 0.3 * np.cos(11 * time + phase),
+        "v_m": 10.0 * np.cos(3 * time) + phase,
+        "v_p": 150.0 * np.sin(5 * time + phase),
+    }
+    sample_time = np.arange(n_samples) * TS
+    k = np.arange(n_samples)[:, None, None]
+    j = np.arange(1, HORIZON + 1)[None, :, None]
+    ch = np.arange(2)[None, None, :]
+    traj = Trajectory(
+        Ts=TS,
+        time=time,
+        signals=signals,
+        sample_time=sample_time,
+        measurement=np.zeros((n_samples, 2)),
+        command=np.zeros((n_samples, 2)),
+        reference=np.tile([rig.hub.encoder_gain * SET_POINT, 0.0], (n_samples, 1)),
+        qp_status=["solved"] * n_samples if controller else [""] * n_samples,
+    )
+    if controller:
+        traj.predicted_outputs = 0.01 * k + 0.1 * j + 0.5 * ch
+        traj.qp_solve_time_us = 50.0 + np.arange(n_samples) % 7
+    if shapes:
+        traj.shape_time = time[:: 2 * SUBSTEPS]
+        traj.beam_shapes = np.stack(
+            [
+                _bent_beam(float(np.interp(t, time, theta)), 0.2 * np.sin(t), rig, 9)
+                for t in traj.shape_time
+            ]
+        )
+    return traj
+
+
+@pytest.fixture(scope="module")
+def rig() -> RigSpec:
+    return RigSpec.paper()
+
+
+@pytest.fixture(scope="module")
+def runs(rig: RigSpec) -> dict[str, Trajectory]:
+    return {
+        "fem/mpc": _trajectory(rig, 25, controller=True, shapes=True, phase=0.0),
+        "reduced/pi": _trajectory(rig, 20, controller=False, shapes=False, phase=1.0),
+    }
+
+
+@pytest.fixture(scope="module")
+def rrd(tmp_path_factory: pytest.TempPathFactory, runs, rig) -> Path:
+    path = tmp_path_factory.mktemp("rec") / "sub" / "paper.rrd"
+    out = write_recording(path, runs, rig, set_point=SET_POINT, recording_id="test_recording")
+    assert out == path
+    return path
+
+
+@pytest.fixture(scope="module")
+def dataset(rrd: Path) -> Iterator[rr.catalog.DatasetEntry]:
+    with rr.server.Server(host="127.0.0.1", datasets={"runs": [str(rrd)]}) as server:
+        yield server.client().get_dataset("runs")
+
+
+def _rows(dataset, entity: str, component: str) -> tuple[np.ndarray, list]:
+    """(sim_time in ns, cell values) of one entity's component, sorted by time."""
+    table = dataset.filter_contents([entity]).reader(index="sim_time").to_arrow_table()
+    column = f"{entity}:{component}"
+    assert column in table.column_names, f"{column} not in {table.column_names}"
+    t = table.column("sim_time").cast("int64").to_numpy()
+    cells = table.column(column).to_pylist()
+    keep = [i for i, c in enumerate(cells) if c is not None]
+    order = sorted(keep, key=lambda i: t[i])
+    return t[order], [cells[i] for i in order]
+
+
+def _scalars(dataset, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    t, cells = _rows(dataset, entity, "Scalars:scalars")
+    assert all(len(c) == 1 for c in cells)
+    return t, np.array([c[0] for c in cells])
+
+
+def _strips(dataset, entity: str) -> tuple[np.ndarray, list[np.ndarray]]:
+    t, cells = _rows(dataset, entity, "LineStrips2D:strips")
+    assert all(len(c) == 1 for c in cells), "one strip per time"
+    return t, [np.array(c[0], dtype=float).reshape(-1, 2) for c in cells]
+
+
+def _static(dataset, entity: str, component: str) -> list:
+    table = dataset.filter_contents([entity]).reader(index=None).to_arrow_table()
+    return table.column(f"{entity}:{component}").to_pylist()[0]
+
+
+def _entities(dataset) -> set[str]:
+    table = dataset.reader(index="sim_time").to_arrow_table()
+    return {name.split(":", 1)[0] for name in table.column_names if name.startswith("/")}
+
+
+# ---------------------------------------------------------------------------- time series
+_EXPECTED_SCALE = {
+    "theta": np.degrees,
+    "tip_deflection": lambda v: v * 1000.0,
+    "v_m": lambda v: v,
+    "v_p": lambda v: v,
+    "v_theta": lambda v: v,
+    "v_oc": lambda v: v,
+}
+
+
+@pytest.mark.parametrize("run", ["fem/mpc", "reduced/pi"])
+@pytest.mark.parametrize("signal", list(_EXPECTED_SCALE))
+def test_series_equal_the_trajectory(dataset, runs, run, signal):
+    traj = runs[run]
+    t, values = _scalars(dataset, f"/{signal}/{run}")
+    np.testing.assert_array_equal(t, _ns(traj.time))
+    expected = _EXPECTED_SCALE[signal](traj.signals[signal])
+    np.testing.assert_allclose(values, expected, rtol=1e-12, atol=0.0)
+
+
+def test_every_series_is_covered():
+    assert {spec.signal for spec in SERIES} == set(_EXPECTED_SCALE)
+
+
+def test_series_names_carry_run_and_unit(dataset):
+    assert _static(dataset, "/theta/fem/mpc", "SeriesLines:names") == ["fem/mpc (deg)"]
+    assert _static(dataset, "/tip_deflection/reduced/pi", "SeriesLines:names") == [
+        "reduced/pi (mm)"
+    ]
+    assert _static(dataset, "/v_p/fem/mpc", "SeriesLines:names") == ["fem/mpc (V)"]
+    mpc = _static(dataset, "/theta/fem/mpc", "SeriesLines:colors")
+    pi = _static(dataset, "/theta/reduced/pi", "SeriesLines:colors")
+    assert mpc != pi
+
+
+def test_set_point_spans_the_longest_run(dataset, runs):
+    t, values = _scalars(dataset, "/theta/set_point")
+    t_end = max(traj.time[-1] for traj in runs.values())
+    np.testing.assert_array_equal(t, _ns(np.array([0.0, t_end])))
+    np.testing.assert_allclose(values, [57.0, 57.0], rtol=1e-12)
+
+
+def test_qp_solve_time_at_the_samples(dataset, runs):
+    traj = runs["fem/mpc"]
+    t, values = _scalars(dataset, "/qp_solve_time/fem/mpc")
+    np.testing.assert_array_equal(t, _ns(traj.sample_time))
+    np.testing.assert_array_equal(values, traj.qp_solve_time_us)
+
+
+def test_runs_without_shapes_predictions_or_qp_are_skipped(dataset):
+    entities = _entities(dataset)
+    assert "/theta/reduced/pi" in entities
+    assert not any(e.startswith("/beam/reduced") for e in entities)
+    assert not any("/reduced/pi" in e for e in entities if e.startswith("/prediction"))
+    assert "/qp_solve_time/reduced/pi" not in entities
+
+
+# ---------------------------------------------------------------------------- beam
+def test_centre_line_equals_the_shapes(dataset, runs):
+    traj = runs["fem/mpc"]
+    t, strips = _strips(dataset, "/beam/fem/mpc/centre_line")
+    np.testing.assert_array_equal(t, _ns(traj.shape_time))
+    np.testing.assert_allclose(np.stack(strips), traj.beam_shapes, **F32)
+
+
+@pytest.mark.parametrize("film", ["actuator", "sensor"])
+def test_patches_and_rigid_line_present(dataset, runs, rig, film):
+    traj = runs["fem/mpc"]
+    t, strips = _strips(dataset, f"/beam/fem/mpc/{film}")
+    np.testing.assert_array_equal(t, _ns(traj.shape_time))
+    spec = getattr(rig, film)
+    expected = patch_lines(traj.beam_shapes, rig, spec.start, spec.end, spec.face_sign)
+    np.testing.assert_allclose(np.stack(strips), expected, **F32)
+    t, rigid = _strips(dataset, "/beam/fem/mpc/rigid")
+    assert np.stack(rigid).shape == (len(traj.shape_time), 2, 2)
+    theta = np.interp(traj.shape_time, traj.time, traj.theta)
+    tip = (rig.hub.radius + rig.beam.length) * np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    np.testing.assert_allclose(np.stack(rigid)[:, 1], tip, **F32)
+
+
+def test_hub_and_display_transform_are_static(dataset):
+    hub = _static(dataset, "/beam/hub", "LineStrips2D:strips")
+    assert len(hub) == 1 and len(hub[0]) > 10
+    rot = _static(dataset, "/beam", "Transform3D:rotation_axis_angle")[0]
+    assert rot["axis"] == [1.0, 0.0, 0.0]
+    assert rot["angle"] == pytest.approx(np.pi)
+
+
+@pytest.mark.parametrize("curvature", [0.0, 1.5])
+def test_patch_follows_the_arc(rig, curvature):
+    """On a finely sampled circular arc the patch lies at its arc positions (closed form).
+
+    Tolerance: with h = L / 20000, the polyline's chord error kappa h^2 / 8 is ~3e-10 m,
+    and the normal is taken from the chord, off by kappa h / 2 = 4e-5 rad, which moves the
+    0.01 L offset by ~4e-7 m: 1e-6 m covers both.
+    """
+    theta = 0.4
+    shapes = _bent_beam(theta, curvature, rig, 20001)[None]
+    film = rig.actuator
+    lines = patch_lines(shapes, rig, film.start, film.end, film.face_sign)[0]
+    s = np.linspace(film.start, film.end, lines.shape[0]) - rig.hub.radius
+    offset = film.face_sign * 0.01 * rig.beam.length
+    if curvature == 0.0:
+        local = np.stack([s, np.full_like(s, offset)], axis=1)
+    else:
+        r = 1.0 / curvature - offset  # the +y face is on the inside of a +kappa arc
+        local = np.stack([r * np.sin(curvature * s), 1 / curvature - r * np.cos(curvature * s)], 1)
+    local[:, 0] += rig.hub.radius
+    c, si = np.cos(theta), np.sin(theta)
+    np.testing.assert_allclose(lines, local @ np.array([[c, si], [-si, c]]), atol=1e-6)
+
+
+def test_arc_length_and_interpolation_on_a_polyline():
+    """A right-angle polyline of legs 1 and 3 (total 4), rescaled to length 2."""
+    shapes = np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 3.0]]])
+    s = arc_length(shapes, 2.0)
+    np.testing.assert_allclose(s, [[0.0, 0.5, 2.0]])
+    points, tangents = points_along(shapes, s, np.array([0.0, 0.25, 0.5, 1.25, 2.0]))
+    np.testing.assert_allclose(points[0], [[0, 0], [0.5, 0], [1, 0], [1, 1.5], [1, 3]])
+    np.testing.assert_allclose(tangents[0, 3], [0.0, 1.0])
+
+
+# ---------------------------------------------------------------------------- predictions
+def test_predicted_theta_strips(dataset, runs, rig):
+    traj = runs["fem/mpc"]
+    t, strips = _strips(dataset, "/prediction/theta/fem/mpc/predicted")
+    np.testing.assert_array_equal(t, _ns(traj.sample_time))
+    pts = np.stack(strips)
+    assert pts.shape == (len(traj.sample_time), HORIZON, 2)
+    t_expected = traj.sample_time[:, None] + TS * np.arange(1, HORIZON + 1)
+    theta_expected = np.degrees(traj.predicted_outputs[:, :, 0] / rig.hub.encoder_gain)
+    np.testing.assert_allclose(pts[..., 0], t_expected, **F32)
+    np.testing.assert_allclose(pts[..., 1], theta_expected, **F32)
+
+
+def test_predicted_v_oc_strips(dataset, runs):
+    traj = runs["fem/mpc"]
+    _, strips = _strips(dataset, "/prediction/v_oc/fem/mpc/predicted")
+    np.testing.assert_allclose(np.stack(strips)[..., 1], traj.predicted_outputs[:, :, 1], **F32)
+
+
+def test_actual_strips_hold_what_the_plant_then_did(dataset, runs):
+    """Each window [t_k, t_k + p Ts] holds p * SUBSTEPS + 1 plant records, fewer at the end."""
+    traj = runs["fem/mpc"]
+    t, strips = _strips(dataset, "/prediction/theta/fem/mpc/actual")
+    np.testing.assert_array_equal(t, _ns(traj.sample_time))
+    n_rec = len(traj.time)
+    for k, strip in enumerate(strips):
+        first = k * SUBSTEPS
+        last = min(first + HORIZON * SUBSTEPS + 1, n_rec)
+        expected = np.stack([traj.time[first:last], np.degrees(traj.theta[first:last])], 1)
+        np.testing.assert_allclose(strip, expected, **F32)
+    assert len(strips[0]) == HORIZON * SUBSTEPS + 1
+    assert len(strips[-1]) == SUBSTEPS + 1
+
+
+# ---------------------------------------------------------------------------- file, layout
+def _rerun_cli() -> str:
+    beside = Path(sys.executable).with_name("rerun")
+    found = str(beside) if beside.exists() else shutil.which("rerun")
+    if found is None:
+        pytest.skip("the rerun executable is not installed")
+    return found
+
+
+def test_rrd_verify_passes(rrd):
+    result = subprocess.run(
+        [_rerun_cli(), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 0, result.stderr
+    printed = subprocess.run(
+        [_rerun_cli(), "rrd", "print", str(rrd)], capture_output=True, text=True, timeout=60
+    )
+    assert printed.returncode == 0, printed.stderr
+    assert "Blueprint" in printed.stdout, "the default blueprint is stored in the file"
+
+
+def _views(container) -> list:
+    if isinstance(container, rrb.Blueprint):
+        return _views(container.root_container)
+    if isinstance(container, rrb.View):
+        return [container]
+    return [v for child in container.contents for v in _views(child)]
+
+
+def test_blueprint_lays_out_every_view(runs, rig):
+    views = _views(recording_blueprint(runs, rig))
+    names = [str(v.name) for v in views]
+    origins = [str(v.origin) for v in views]
+    for spec in SERIES:
+        assert f"/{spec.entity}" in origins
+    assert "/qp_solve_time" in origins
+    assert any(n.startswith("Beam") for n in names)
+    assert sum(n.startswith("MPC prediction") for n in names) == 2
+    kinds = {type(v).__name__ for v in views}
+    assert kinds == {"TimeSeriesView", "Spatial2DView"}
+
+
+def test_blueprint_without_shapes_or_predictions(runs, rig):
+    views = _views(recording_blueprint({"reduced/pi": runs["reduced/pi"]}, rig))
+    assert {type(v).__name__ for v in views} == {"TimeSeriesView"}
+    assert "/qp_solve_time" not in [str(v.origin) for v in views]
+
+
+# ---------------------------------------------------------------------------- errors
+def _broken(runs, rig, change: str) -> dict[str, Trajectory]:
+    good = _trajectory(rig, 10, controller=True, shapes=True, phase=0.0)
+    if change == "short signal":
+        good.signals["tip_deflection"] = good.signals["tip_deflection"][:-1]
+    elif change == "missing signal":
+        del good.signals["v_oc"]
+    elif change == "qp length":
+        good.qp_solve_time_us = good.qp_solve_time_us[:-2]
+    elif change == "prediction shape":
+        good.predicted_outputs = good.predicted_outputs[:, :, 0]
+    elif change == "shape times":
+        good.shape_time = good.shape_time[:-1]
+    elif change == "shape dims":
+        good.beam_shapes = good.beam_shapes[..., :1]
+    elif change == "time order":
+        good.time = good.time[::-1].copy()
+    return {"fem/mpc": good}
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ("short signal", r"signal 'tip_deflection' has shape \(20,\), expected \(21,\)"),
+        ("missing signal", r"signals lack \['v_oc'\]"),
+        ("qp length", r"qp_solve_time_us has shape \(8,\), expected \(10,\)"),
+        ("prediction shape", r"predicted_outputs has shape \(10, 5\), expected \(10, p, n_y\)"),
+        ("shape times", r"shape_time has shape \(5,\), expected \(6,\)"),
+        ("shape dims", r"beam_shapes has shape \(6, 9, 1\)"),
+        ("time order", r"time must be finite and non-decreasing"),
+    ],
+)
+def test_mismatched_arrays_raise(tmp_path, runs, rig, change, match):
+    path = tmp_path / "bad.rrd"
+    with pytest.raises(ValueError, match=match):
+        write_recording(path, _broken(runs, rig, change), rig)
+    assert not path.exists(), "nothing is written for invalid input"
+
+
+@pytest.mark.parametrize(
+    ("runs_arg", "match"),
+    [
+        ({}, "non-empty mapping"),
+        ({"fem mpc": None}, "run name 'fem mpc'"),
+        ({"fem//mpc": None}, "run name"),
+        ({"set_point": None}, "reserved"),
+        ({"fem/mpc": "not a trajectory"}, "expected a Trajectory"),
+    ],
+)
+def test_bad_runs_raise(tmp_path, rig, runs_arg, match):
+    with pytest.raises(ValueError, match=match):
+        write_recording(tmp_path / "bad.rrd", runs_arg, rig)
+
+
+def test_bad_set_point_raises(tmp_path, runs, rig):
+    with pytest.raises(ValueError, match="set_point must be a finite angle"):
+        write_recording(tmp_path / "bad.rrd", runs, rig, set_point=float("nan"))
