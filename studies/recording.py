@@ -21,20 +21,25 @@ entity                                        unit        logged at
 ``/beam/<run>/rigid``                         m           ``shape_time`` (undeformed beam)
 ``/beam/<run>/actuator``, ``.../sensor``      m           ``shape_time``
 ``/prediction/theta/<run>/predicted``         (s, deg)    ``sample_time``
-``/prediction/theta/<run>/actual``            (s, deg)    ``sample_time``
+``/prediction/theta/<run>/actual``            (s, deg)    static (the whole run)
 ``/prediction/v_oc/<run>/predicted``          (s, V)      ``sample_time``
-``/prediction/v_oc/<run>/actual``             (s, V)      ``sample_time``
+``/prediction/v_oc/<run>/actual``             (s, V)      static (the whole run)
 ============================================  ==========  ===================================
 
 All temporal data is on the ``sim_time`` timeline (a duration, s, stored as integer ns:
 ``round(t * 1e9)``). Scalars are in the display units above (theta in degrees, tip
 deflection in millimetres, QP time in microseconds); the beam is in world coordinates
-(m, y up, the trajectory's ``beam_shapes`` as given); each prediction strip holds points
-``(t, value)`` in (s, deg) or (s, V). Because Rerun's 2-D views draw y downwards, ``/beam``
-and ``/prediction/*`` carry a static ``Transform3D`` (a 180 degree rotation about x, and for
-the predictions a positive scale of y to a readable aspect ratio) so they display y up; the
-logged values themselves are unchanged. Run colours follow the controller (MPC blue, PI
-orange, open loop green), lighter for the reduced plant than for the FEM truth.
+(m, y up, the trajectory's ``beam_shapes`` as given). A prediction view plots value against
+time: at each ``sample_time`` t_k the ``predicted`` strip holds the MPC's points
+``(t_k + j Ts, yhat_j)``, j = 1..p (theta from ``v_theta / hub.encoder_gain``), drawn thick
+over the thin static ``actual`` strip, the plant's whole record ``(t, y(t))``, so scrubbing
+shows each prediction against what the plant then did.
+
+Because Rerun's 2-D views draw y downwards, ``/beam`` and ``/prediction/*`` carry a static
+``Transform3D`` (a 180 degree rotation about x, and for the predictions a positive scale of
+y to a readable aspect ratio) so they display y up; the logged values themselves are
+unchanged. Run colours follow the controller (MPC blue, PI orange, open loop green),
+lighter for the reduced plant than for the FEM truth.
 """
 
 from __future__ import annotations
@@ -640,34 +645,11 @@ def _prediction_strips(traj: Trajectory, rig: RigSpec, channel: _Channel) -> np.
     return np.stack([t, values], axis=-1)
 
 
-def _actual_strips(
-    traj: Trajectory, channel: _Channel, horizon: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """The plant record over each prediction window [t_k, t_k + p Ts].
-
-    Returns
-    -------
-    points : ndarray, shape (M, 2)
-        (t, value) of every window, concatenated (s, display unit).
-    lengths : ndarray of int, shape (K,)
-        Points per window.
-    """
-    time = np.asarray(traj.time, dtype=float)
-    sample_time = np.asarray(traj.sample_time, dtype=float)
+def _truth_strip(traj: Trajectory, channel: _Channel) -> np.ndarray:
+    """What the plant did: (t, value) over the whole record, shape (N, 2), (s, display unit)."""
     scale = float(np.degrees(1.0)) if channel.signal == "theta" else 1.0
     values = np.asarray(traj.signals[channel.signal], dtype=float) * scale
-    tol = 1e-9 * traj.Ts
-    first = np.searchsorted(time, sample_time - tol, side="left")
-    last = np.searchsorted(time, sample_time + horizon * traj.Ts + tol, side="right")
-    record = np.stack([time, values], axis=1)
-    return record[_ranges(first, last)], last - first
-
-
-def _ranges(first: np.ndarray, last: np.ndarray) -> np.ndarray:
-    """Concatenation of ``arange(first[k], last[k])`` over k, without a Python loop."""
-    lengths = last - first
-    offsets = np.repeat(first - np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths)
-    return np.arange(int(lengths.sum())) + offsets
+    return np.stack([np.asarray(traj.time, dtype=float), values], axis=1)
 
 
 def _log_predictions(rec: rr.RecordingStream, runs: Mapping[str, Trajectory], rig: RigSpec) -> None:
@@ -681,12 +663,20 @@ def _log_predictions(rec: rr.RecordingStream, runs: Mapping[str, Trajectory], ri
             if np.shape(traj.predicted_outputs)[2] <= channel.column:
                 continue
             predicted = _prediction_strips(traj, rig, channel)
-            points, lengths = _actual_strips(traj, channel, predicted.shape[1])
-            _strip_column(rec, f"{root}/{name}/predicted", traj.sample_time, predicted)
-            _strip_column(rec, f"{root}/{name}/actual", traj.sample_time, points, lengths)
             colour = run_colour(name, index)
-            _strip_style(rec, f"{root}/{name}/predicted", colour, 2.0, f"{name} predicted")
-            _strip_style(rec, f"{root}/{name}/actual", (235, 235, 235), 1.0, f"{name} plant")
+            _strip_column(rec, f"{root}/{name}/predicted", traj.sample_time, predicted)
+            _strip_style(rec, f"{root}/{name}/predicted", colour, 3.0, f"{name} predicted")
+            rec.log(
+                f"{root}/{name}/actual",
+                rr.LineStrips2D(
+                    _strips_array(_truth_strip(traj, channel), np.array([len(traj.time)])),
+                    colors=[colour],
+                    radii=rr.Radius.ui_points(0.75),
+                    labels=[f"{name} plant"],
+                    show_labels=False,
+                ),
+                static=True,
+            )
 
 
 @dataclass(frozen=True)

@@ -300,19 +300,15 @@ def test_predicted_v_oc_strips(dataset, runs):
     np.testing.assert_allclose(np.stack(strips)[..., 1], traj.predicted_outputs[:, :, 1], **F32)
 
 
-def test_actual_strips_hold_what_the_plant_then_did(dataset, runs):
-    """Each window [t_k, t_k + p Ts] holds p * SUBSTEPS + 1 plant records, fewer at the end."""
+@pytest.mark.parametrize(("channel", "to_display"), [("theta", np.degrees), ("v_oc", None)])
+def test_actual_strip_is_the_whole_plant_record(dataset, runs, channel, to_display):
+    """The static 'actual' strip is (time, y(time)) of the whole run, what the plant did."""
     traj = runs["fem/mpc"]
-    t, strips = _strips(dataset, "/prediction/theta/fem/mpc/actual")
-    np.testing.assert_array_equal(t, _ns(traj.sample_time))
-    n_rec = len(traj.time)
-    for k, strip in enumerate(strips):
-        first = k * SUBSTEPS
-        last = min(first + HORIZON * SUBSTEPS + 1, n_rec)
-        expected = np.stack([traj.time[first:last], np.degrees(traj.theta[first:last])], 1)
-        np.testing.assert_allclose(strip, expected, **F32)
-    assert len(strips[0]) == HORIZON * SUBSTEPS + 1
-    assert len(strips[-1]) == SUBSTEPS + 1
+    strips = _static(dataset, f"/prediction/{channel}/fem/mpc/actual", "LineStrips2D:strips")
+    assert len(strips) == 1
+    values = traj.signals[channel]
+    expected = np.stack([traj.time, to_display(values) if to_display else values], axis=1)
+    np.testing.assert_allclose(np.array(strips[0]), expected, **F32)
 
 
 # ---------------------------------------------------------------------------- file, layout
