@@ -1,4 +1,4 @@
-"""Command line: ``python -m studies paper`` (also the console script ``flexlink-studies``)."""
+"""Command line: ``python -m studies paper | mismatch`` (console script ``flexlink-studies``)."""
 
 from __future__ import annotations
 
@@ -46,7 +46,67 @@ def _parser() -> argparse.ArgumentParser:
     )
     paper.add_argument("--spawn", action="store_true", help="open the Rerun viewer as well")
     paper.add_argument("--quiet", action="store_true", help="no progress output")
+
+    mismatch = sub.add_parser(
+        "mismatch",
+        help="run a model-mismatch study (a TOML file) and write its report",
+        description=(
+            "Run every case of a mismatch study on the truth, in parallel (or on a Dask "
+            "cluster), resumably, and write results/<name>/report.md. STUDY is a TOML file "
+            f"or the name of a shipped study ({', '.join(_shipped_studies()) or 'none'})."
+        ),
+    )
+    mismatch.add_argument("study", help="study TOML file or shipped study name")
+    mismatch.add_argument(
+        "--out", type=Path, default=Path("results"), help="results root (results)"
+    )
+    mismatch.add_argument("--workers", type=int, default=None, help="local processes (all cores)")
+    mismatch.add_argument("--scheduler", default=None, help="Dask scheduler address")
+    mismatch.add_argument("--plant", choices=("fem", "reduced"), default=None, help="truth plant")
+    mismatch.add_argument("--duration", type=float, default=None, help="run length, s")
+    mismatch.add_argument("--fem-elements", type=int, default=None, help="FEM mesh elements")
+    mismatch.add_argument(
+        "--no-recording", action="store_true", help="skip the summary Rerun recording"
+    )
+    mismatch.add_argument("--quiet", action="store_true", help="no progress output")
     return parser
+
+
+def _shipped_studies() -> list[str]:
+    folder = Path(__file__).parent / "configs"
+    return sorted(p.stem for p in folder.glob("*.toml"))
+
+
+def _mismatch(args: argparse.Namespace) -> int:
+    from studies.mismatch import load_study, run_study
+    from studies.mismatch.report import write_report
+
+    path = Path(args.study)
+    if not path.exists() and args.study in _shipped_studies():
+        path = Path(__file__).parent / "configs" / f"{args.study}.toml"
+    overrides: dict[str, object] = {}
+    if args.plant is not None:
+        overrides["plant"] = args.plant
+    if args.duration is not None:
+        overrides["manoeuvre.duration"] = args.duration
+    if args.fem_elements is not None:
+        overrides["fem_elements"] = args.fem_elements
+    spec = load_study(path, overrides)
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    out = args.out / spec.name
+    results = run_study(
+        spec, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet
+    )
+    report = write_report(spec, results, out, recording=not args.no_recording)
+    if not args.quiet:
+        counts = {s: sum(r["status"] == s for r in results) for s in ("ok", "unstable", "failed")}
+        print(
+            f"{len(results)} cases: {counts['ok']} ok, {counts['unstable']} unstable, "
+            f"{counts['failed']} failed; report: {report}",
+            file=sys.stderr,
+        )
+    return 0
 
 
 def _paper(args: argparse.Namespace) -> int:
@@ -77,6 +137,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "paper":
             return _paper(args)
+        if args.command == "mismatch":
+            return _mismatch(args)
     except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -134,7 +134,7 @@ def _dask(configs: list[dict[str, Any]], scheduler: str) -> Iterator[dict[str, A
         raise ValueError(
             "scheduler: the Dask path needs the 'cluster' extra: pip install -e '.[cluster]'"
         ) from None
-    with Client(scheduler, set_as_default=False) as client:
+    with Client(scheduler) as client:
         futures = client.map(run_case_safely, configs, pure=False)
         for future in dask_completed(futures):
             yield future.result()
@@ -172,7 +172,8 @@ def run_study(
     Returns
     -------
     list of dict
-        One result per case, in the study's case order (see :func:`run_case`).
+        One result per case, in the study's case order (see :func:`run_case`), plus
+        ``label`` and ``variation`` (dotted key -> value).
     """
     cases = spec.validate_cases()
     out = Path(out_dir)
@@ -191,9 +192,12 @@ def run_study(
             indent=1,
         )
     )
-    by_id: dict[str, Case] = {c.case_id: c for c in cases}
-    todo = [c for c in cases if not (out / "cases" / f"{c.case_id}.json").exists()]
-    bar = _Progress(len(cases), len(cases) - len(todo), progress, stream)
+    by_id: dict[str, Case] = {}
+    for case in cases:
+        by_id.setdefault(case.case_id, case)
+    unique = list(by_id.values())
+    todo = [c for c in unique if not (out / "cases" / f"{c.case_id}.json").exists()]
+    bar = _Progress(len(unique), len(unique) - len(todo), progress, stream)
     configs = [c.config for c in todo]
     scheduler = scheduler or spec.scheduler
     if executor is not None:
@@ -213,12 +217,16 @@ def run_study(
 
 
 def load_results(out_dir: str | Path, cases: list[Case]) -> list[dict[str, Any]]:
-    """The stored results of ``cases`` (in their order); a missing one raises."""
+    """The stored results of ``cases`` (in their order), each with the case's ``label`` and
+    ``variation`` (dotted key -> value); a missing one raises FileNotFoundError."""
     out = Path(out_dir)
     results = []
     for case in cases:
         path = out / "cases" / f"{case.case_id}.json"
         if not path.exists():
             raise FileNotFoundError(f"no result for case {case.case_id} [{case.label}]")
-        results.append(json.loads(path.read_text()))
+        result = json.loads(path.read_text())
+        result["label"] = case.label
+        result["variation"] = case.variation
+        results.append(result)
     return results

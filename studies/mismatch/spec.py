@@ -106,7 +106,12 @@ class StudySpec:
         return [*self.grid, *self.monte_carlo.get("distributions", {})]
 
     def cases(self) -> list[Case]:
-        """Every case, nominal first, in a fixed order; duplicates removed."""
+        """Every case, in a fixed order: the nominal first (label "nominal", no variation).
+
+        Repeated grid points are removed. When a grid point is the nominal configuration it
+        is listed as well (with its grid coordinates) and shares the nominal's ``case_id``:
+        the runner computes it once.
+        """
         grid_points: list[dict[str, Any]] = [
             dict(zip(self.grid, values, strict=True))
             for values in itertools.product(*self.grid.values())
@@ -124,10 +129,14 @@ class StudySpec:
             config = copy.deepcopy(self.base)
             for key, value in variation.items():
                 _set_path(config, key, value)
+            # A zero error is no error: the same case, the same identity.
+            errors = config["predictor"]["errors"]
+            config["predictor"]["errors"] = {k: v for k, v in errors.items() if v != 0}
             cid = case_id(config)
             if cid in seen:
-                continue
-            seen.add(cid)
+                continue  # a repeated grid point (the nominal may recur once, see above)
+            if variation:
+                seen.add(cid)
             label = ", ".join(f"{k}={_short(v)}" for k, v in variation.items()) or "nominal"
             out.append(Case(cid, label, variation, config))
         return out

@@ -1,0 +1,297 @@
+"""Mismatch studies: study files, the case function, the runner (resume, failures, Dask)."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from studies.mismatch import (
+    DEFAULT_CASE,
+    case_id,
+    load_study,
+    run_case,
+    run_study,
+    study_from_dict,
+)
+
+# Timing metrics measure this machine, not the case; everything else is deterministic.
+TIMING = {"qp_time_median_us", "qp_time_p99_us", "qp_time_max_us"}
+
+
+def _study(tmp_path: Path, text: str, name: str = "study.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+TINY = """
+name = "tiny"
+plant = "reduced"
+[manoeuvre]
+duration = 2.0
+[grid]
+"predictor.errors.bending_stiffness" = [-0.2, 0.2]
+"predictor.n_modes" = [1, 2]
+"""
+
+
+def _comparable(result: dict) -> dict:
+    return {
+        "case_id": result["case_id"],
+        "status": result["status"],
+        "reason": result["reason"],
+        "metrics": {k: v for k, v in (result["metrics"] or {}).items() if k not in TIMING},
+    }
+
+
+def _assert_same_results(a: list[dict], b: list[dict]) -> None:
+    """Case for case: same identity and status, metrics equal to 1e-9 relative.
+
+    Not bitwise: the same arithmetic in another process can round differently in its last
+    bits (vectorised kernels depend on memory alignment); measured differences ~1e-15.
+    """
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        cx, cy = _comparable(x), _comparable(y)
+        assert (cx["case_id"], cx["status"], cx["reason"]) == (
+            cy["case_id"],
+            cy["status"],
+            cy["reason"],
+        )
+        assert cx["metrics"].keys() == cy["metrics"].keys()
+        for key, value in cx["metrics"].items():
+            assert value == pytest.approx(cy["metrics"][key], rel=1e-9, abs=1e-15, nan_ok=True), key
+
+
+def test_study_expands_grid_with_nominal_first(tmp_path) -> None:
+    spec = load_study(_study(tmp_path, TINY))
+    cases = spec.cases()
+    assert [c.label for c in cases][:2] == [
+        "nominal",
+        "predictor.errors.bending_stiffness=-0.2, predictor.n_modes=1",
+    ]
+    assert len(cases) == 5  # nominal + 2 x 2
+    assert len({c.case_id for c in cases}) == 5
+    assert cases[1].config["predictor"]["errors"] == {"bending_stiffness": -0.2}
+    assert cases[0].config["plant"] == "reduced" and cases[0].config["manoeuvre"]["duration"] == 2.0
+    # Defaults fill everything the file omits.
+    assert cases[0].config["controller"] == DEFAULT_CASE["controller"]
+
+
+def test_nominal_in_the_grid_is_not_run_twice(tmp_path) -> None:
+    text = TINY.replace("[-0.2, 0.2]", "[0.0, 0.2]").replace("[1, 2]", "[1]")
+    spec = load_study(_study(tmp_path, text))
+    cases = spec.cases()
+    assert [c.label for c in cases] == [
+        "nominal",
+        "predictor.errors.bending_stiffness=0, predictor.n_modes=1",
+        "predictor.errors.bending_stiffness=0.2, predictor.n_modes=1",
+    ]
+    assert cases[0].case_id == cases[1].case_id  # a zero error is the nominal case
+    seen = []
+
+    def executor(configs):
+        seen.extend(configs)
+        return (run_case(c) for c in configs)
+
+    results = run_study(spec, tmp_path / "out", executor=executor, progress=False)
+    assert len(seen) == 2
+    assert results[1]["variation"] == {
+        "predictor.errors.bending_stiffness": 0.0,
+        "predictor.n_modes": 1,
+    }
+    assert results[0]["metrics"] == results[1]["metrics"]
+
+
+def test_monte_carlo_is_seeded(tmp_path) -> None:
+    text = """
+name = "mc"
+plant = "reduced"
+[monte_carlo]
+n_cases = 5
+seed = 3
+[monte_carlo.distributions]
+"predictor.errors.hub_inertia" = { kind = "normal", std = 0.1 }
+"predictor.errors.torque_constant" = { kind = "uniform", low = -0.1, high = 0.1 }
+"""
+    a = load_study(_study(tmp_path, text)).cases()
+    b = load_study(_study(tmp_path, text)).cases()
+    c = load_study(_study(tmp_path, text.replace("seed = 3", "seed = 4"))).cases()
+    assert [x.case_id for x in a] == [x.case_id for x in b]
+    assert [x.case_id for x in a] != [x.case_id for x in c]
+    values = [x.variation["predictor.errors.torque_constant"] for x in a[1:]]
+    assert len(values) == 5 and all(-0.1 <= v <= 0.1 for v in values)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('name = "x"\ncolour = 1\n', "colour: unknown key"),
+        ('name = "a b"\n', "name: must be a non-empty folder name"),
+        ('name = "x"\n[predictor]\nmodes = 2\n', "predictor.modes: unknown key"),
+        ('name = "x"\n[grid]\n"predictor.nmodes" = [1]\n', "grid.predictor.nmodes: not a case key"),
+        ('name = "x"\n[grid]\n"predictor.errors.EI" = [0.1]\n', "grid.predictor.errors.EI"),
+        ('name = "x"\n[grid]\n"controller" = [1]\n', "names a table"),
+        ('name = "x"\n[grid]\n"predictor.n_modes" = []\n', "non-empty list"),
+        ('name = "x"\n[report]\nmetrics = ["speed"]\n', "unknown metric 'speed'"),
+        (
+            'name = "x"\n[monte_carlo]\nn_cases = 2\n[monte_carlo.distributions]\n'
+            '"predictor.errors.hub_inertia" = { kind = "cauchy" }\n',
+            "monte_carlo.distributions.predictor.errors.hub_inertia",
+        ),
+        ('name = "x"\n[truth.beam]\nlength = -1.0\n', "truth.beam.length"),
+        ('name = "x"\n[grid]\n"predictor.n_modes" = [1, 0]\n', "n_modes"),
+        ('name = "x"\n[grid]\n"controller.m" = [80]\n', "controller: m"),
+        ('name = "x"\n[grid]\n"predictor.errors.hub_inertia" = [-1.5]\n', "must be a number > -1"),
+        ('name = "x"\nplant = "truth"\n', "plant: must be 'fem' or 'reduced'"),
+        ('name = "x"\n[manoeuvre]\nduration = 0.0\n', "manoeuvre: duration must be > 0"),
+    ],
+)
+def test_invalid_studies_fail_before_the_first_case(tmp_path, text, message) -> None:
+    calls = []
+    with pytest.raises(ValueError, match=message):
+        spec = load_study(_study(tmp_path, text))
+        run_study(spec, tmp_path / "out", executor=lambda cfgs: calls.extend(cfgs) or [])
+    assert calls == []
+    assert not (tmp_path / "out" / "log.jsonl").exists()
+
+
+def test_case_is_deterministic_and_picklable(tmp_path) -> None:
+    import pickle
+
+    config = load_study(_study(tmp_path, TINY)).cases()[1].config
+    a = run_case(pickle.loads(pickle.dumps(config)))
+    b = run_case(config)
+    assert _comparable(a) == _comparable(b)  # same process: bitwise equal
+    assert a["status"] == "ok" and a["case_id"] == case_id(config)
+    assert a["metrics"]["bound_violations"] == 0
+    pickle.dumps(a)
+
+
+def test_deliberately_unstable_case_is_classified(tmp_path) -> None:
+    # The predictor believes the motor 5x weaker and the encoder half as sensitive: the
+    # MPC's loop gain is 10x too high and the hub runs away (criterion 2 of case.py).
+    spec = study_from_dict(
+        {
+            "name": "unstable",
+            "plant": "reduced",
+            "manoeuvre": {"duration": 3.0},
+            "predictor": {"errors": {"torque_constant": -0.8, "encoder_gain": -0.5}},
+        }
+    )
+    result = run_case(spec.cases()[0].config)
+    assert result["status"] == "unstable"
+    assert "diverged: |theta - theta_ref|" in result["reason"]
+    assert result["metrics"] is not None  # what ran before the stop is measured
+
+
+def test_failed_case_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch) -> None:
+    import studies.mismatch.runner as runner
+
+    spec = load_study(_study(tmp_path, TINY))
+    bad = spec.cases()[2].case_id
+    real = runner.run_case
+
+    def flaky(config):
+        if case_id(config) == bad:
+            raise RuntimeError("Newton iteration did not converge at t = 0.42 s")
+        return real(config)
+
+    monkeypatch.setattr(runner, "run_case", flaky)
+    results = run_study(spec, tmp_path / "out", workers=1, progress=False)
+    statuses = {r["case_id"]: r["status"] for r in results}
+    assert statuses[bad] == "failed"
+    assert sum(s == "ok" for s in statuses.values()) == 4
+    failed = next(r for r in results if r["case_id"] == bad)
+    assert "RuntimeError: Newton iteration did not converge" in failed["reason"]
+
+
+def test_parallel_equals_serial(tmp_path) -> None:
+    spec = load_study(_study(tmp_path, TINY))
+    serial = run_study(spec, tmp_path / "serial", workers=1, progress=False)
+    parallel = run_study(spec, tmp_path / "parallel", workers=2, progress=False)
+    _assert_same_results(serial, parallel)
+
+
+def test_dask_local_cluster_equals_local_run(tmp_path) -> None:
+    distributed = pytest.importorskip("dask.distributed")
+    spec = load_study(_study(tmp_path, TINY))
+    local = run_study(spec, tmp_path / "local", workers=1, progress=False)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        remote = run_study(
+            spec, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False
+        )
+    _assert_same_results(remote, local)
+    log = [json.loads(line) for line in (tmp_path / "dask" / "log.jsonl").read_text().splitlines()]
+    assert {entry["where"] for entry in log} == {f"dask:{cluster.scheduler_address}"}
+
+
+def test_resume_after_kill_computes_no_case_twice(tmp_path) -> None:
+    # A study whose cases take a while (8 cases on one worker); kill the CLI once two
+    # results are on disk, run it again, and check every case was completed exactly once.
+    text = """
+name = "resume"
+plant = "reduced"
+[manoeuvre]
+duration = 12.0
+[grid]
+"predictor.errors.bending_stiffness" = [-0.3, -0.1, 0.1, 0.3]
+"predictor.errors.hub_inertia" = [-0.2, 0.2]
+"""
+    path = _study(tmp_path, text)
+    out = tmp_path / "results"
+    cases_dir = out / "resume" / "cases"
+    cmd = [sys.executable, "-m", "studies", "mismatch", str(path), "--out", str(out)]
+    cmd += ["--workers", "1", "--quiet", "--no-recording"]
+    proc = subprocess.Popen(cmd)
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        if cases_dir.exists() and len(list(cases_dir.glob("*.json"))) >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    first = {p.name: p.read_text() for p in cases_dir.glob("*.json")}
+    assert 2 <= len(first) < 9
+    assert subprocess.run(cmd, check=False).returncode == 0
+    log = [json.loads(line) for line in (out / "resume" / "log.jsonl").read_text().splitlines()]
+    ids = [entry["case_id"] for entry in log]
+    assert len(ids) == len(set(ids)) == 9  # nominal + 8, each completed once
+    for name, text_before in first.items():  # results of the first run are untouched
+        assert (cases_dir / name).read_text() == text_before
+    assert (out / "resume" / "report.md").exists()
+
+
+def test_cli_end_to_end_on_a_tiny_study(tmp_path, capsys) -> None:
+    from studies.cli import main
+
+    path = _study(tmp_path, TINY)
+    assert main(["mismatch", str(path), "--out", str(tmp_path / "r"), "--workers", "2"]) == 0
+    err = capsys.readouterr().err
+    assert "5 cases: 5 ok, 0 unstable, 0 failed" in err
+    out = tmp_path / "r" / "tiny"
+    assert (out / "report.md").exists() and (out / "cases.csv").exists()
+    # CLI flags override the file; an invalid override names its key.
+    assert main(["mismatch", str(path), "--out", str(tmp_path / "r2"), "--duration", "-1"]) == 2
+    assert "manoeuvre: duration must be > 0" in capsys.readouterr().err
+    assert main(["mismatch", str(tmp_path / "none.toml")]) == 2
+    assert "study file not found" in capsys.readouterr().err
+
+
+def test_shipped_studies_are_valid() -> None:
+    folder = Path(__file__).parents[1] / "studies" / "configs"
+    paths = sorted(folder.glob("*.toml"))
+    assert len(paths) >= 3
+    for path in paths:
+        spec = load_study(path)
+        cases = spec.validate_cases()
+        assert len(cases) >= 2 and math.isfinite(len(cases))
