@@ -17,23 +17,30 @@ entity                                        unit        logged at
 ``/v_theta/<run>``, ``/v_oc/<run>``           V           plant record ``time``
 ``/qp_solve_time/<run>``                      us          controller ``sample_time``
 ``/beam/hub``                                 m           static
+``/beam/<run>/tip``                           m           plant record ``time``
 ``/beam/<run>/centre_line``                   m           ``shape_time``
-``/beam/<run>/rigid``                         m           ``shape_time`` (undeformed beam)
+``/beam/<run>/rigid``                         m           ``shape_time`` (``time`` if no shapes)
 ``/beam/<run>/actuator``, ``.../sensor``      m           ``shape_time``
 ``/prediction/theta/<run>/predicted``         (s, deg)    ``sample_time``
 ``/prediction/theta/<run>/actual``            (s, deg)    static (the whole run)
 ``/prediction/v_oc/<run>/predicted``          (s, V)      ``sample_time``
 ``/prediction/v_oc/<run>/actual``             (s, V)      static (the whole run)
+``/events/<run>``                             text        last ``time`` (runs that failed)
 ============================================  ==========  ===================================
 
 All temporal data is on the ``sim_time`` timeline (a duration, s, stored as integer ns:
 ``round(t * 1e9)``). Scalars are in the display units above (theta in degrees, tip
-deflection in millimetres, QP time in microseconds); the beam is in world coordinates
-(m, y up, the trajectory's ``beam_shapes`` as given). A prediction view plots value against
-time: at each ``sample_time`` t_k the ``predicted`` strip holds the MPC's points
-``(t_k + j Ts, yhat_j)``, j = 1..p (theta from ``v_theta / hub.encoder_gain``), drawn thick
-over the thin static ``actual`` strip, the plant's whole record ``(t, y(t))``, so scrubbing
-shows each prediction against what the plant then did.
+deflection in millimetres, QP time in microseconds). The beam view is in world coordinates
+(m, y up): the trajectory's ``beam_shapes`` as given (deformation optionally magnified,
+``deflection_scale``), the films drawn along them between their arc positions, the rigid
+beam at the hub angle, and a tip marker ``R(theta) [r + L, w(L)]`` from the tip-deflection
+signal, so runs without shapes (the reduced model) still show angle and tip.
+
+A prediction view plots value against time: at each ``sample_time`` t_k the ``predicted``
+strip holds the MPC's points ``(t_k + j Ts, yhat_j)``, j = 1..p (theta from
+``v_theta / hub.encoder_gain``), drawn thick over the thin static ``actual`` strip, the
+plant's whole record ``(t, y(t))``, so scrubbing shows each prediction against what the
+plant then did.
 
 Because Rerun's 2-D views draw y downwards, ``/beam`` and ``/prediction/*`` carry a static
 ``Transform3D`` (a 180 degree rotation about x, and for the predictions a positive scale of
@@ -127,6 +134,7 @@ def write_recording(
     rig: RigSpec,
     *,
     set_point: float | None = None,
+    deflection_scale: float = 1.0,
     application_id: str = "flexlink-mpc",
     recording_id: str | None = None,
     spawn: bool = False,
@@ -148,13 +156,17 @@ def write_recording(
     set_point : float, optional
         The positioning set point, rad; drawn as ``/theta/set_point`` (deg) over the
         longest run. None draws none.
+    deflection_scale : float, default 1.0
+        Magnification of the beam's deformation in the beam view only (1: true scale; the
+        deflection is millimetres on a metre-long beam). The time series always hold the
+        true values.
     application_id : str, default "flexlink-mpc"
         Rerun application id (the viewer groups recordings and blueprints by it).
     recording_id : str, optional
         Rerun recording id (the segment id when read back through a catalog server);
         None lets Rerun draw a random one.
     spawn : bool, default False
-        Also open a Rerun viewer (``rr.spawn``) and stream the same data to it.
+        Also start a Rerun viewer (``rr.spawn``) and stream the same data to it.
 
     Returns
     -------
@@ -167,15 +179,23 @@ def write_recording(
         No runs; a bad run name; or a trajectory whose arrays disagree in shape (a signal
         not of the length of ``time``, per-sample arrays not of the length of
         ``sample_time``, beam shapes not ``(S, n_points, 2)`` with ``shape_time (S,)``),
-        missing signals, or times that are not finite and non-decreasing. Nothing is
-        written then.
+        missing signals, or times that are not finite and non-decreasing; a non-finite
+        set point; a deflection scale that is not positive and finite. Nothing is written
+        then.
+
+    Notes
+    -----
+    A run that stopped early (``Trajectory.error``) is recorded up to where it stopped, and
+    its error text is logged to ``/events/<run>`` at its last record time.
     """
     _check_runs(runs)
-    if set_point is not None and not np.isfinite(set_point):
+    if set_point is not None and not (_is_real(set_point) and np.isfinite(set_point)):
         raise ValueError(f"set_point must be a finite angle in rad, got {set_point!r}")
+    if not (_is_real(deflection_scale) and np.isfinite(deflection_scale) and deflection_scale > 0):
+        raise ValueError(f"deflection_scale must be positive and finite, got {deflection_scale!r}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    blueprint = recording_blueprint(runs, rig)
+    blueprint = recording_blueprint(runs, rig, deflection_scale=deflection_scale)
 
     rec = rr.RecordingStream(application_id, recording_id=recording_id)
     sinks: list[rr.FileSink | rr.GrpcSink] = [rr.FileSink(str(path))]
@@ -186,28 +206,34 @@ def write_recording(
     try:
         _log_time_series(rec, runs)
         if set_point is not None:
-            _log_set_point(rec, runs, set_point)
+            _log_set_point(rec, runs, float(set_point))
         _log_qp_times(rec, runs)
-        _log_beams(rec, runs, rig)
+        _log_beams(rec, runs, rig, float(deflection_scale))
         _log_predictions(rec, runs, rig)
+        _log_errors(rec, runs)
         rec.flush()
     finally:
         rec.disconnect()
     return path
 
 
-def recording_blueprint(runs: Mapping[str, Trajectory], rig: RigSpec) -> rrb.Blueprint:
+def recording_blueprint(
+    runs: Mapping[str, Trajectory], rig: RigSpec, *, deflection_scale: float = 1.0
+) -> rrb.Blueprint:
     """The layout: beam and prediction views on the left, time series in a grid on the right.
 
-    Views with nothing to show (no beam shapes, no predictions, no QP times in any run)
-    are left out.
+    Views with nothing to show (no predictions, no QP times, no run errors) are left out.
+    The blueprint and selection panels start collapsed, the time panel (to scrub
+    ``sim_time``) expanded.
 
     Parameters
     ----------
     runs : Mapping[str, Trajectory]
-        The runs to be recorded (used for which views exist and their visual bounds).
+        The runs to be recorded (which views exist, and their visual bounds).
     rig : RigSpec
-        For the beam view's bounds when no run has shapes (m).
+        For the beam view's bounds, m.
+    deflection_scale : float, default 1.0
+        As in :func:`write_recording` (named in the beam view's title when not 1).
     """
     plots: list[rrb.View] = [
         rrb.TimeSeriesView(origin=f"/{spec.entity}", name=f"{spec.title} ({spec.unit})")
@@ -215,16 +241,19 @@ def recording_blueprint(runs: Mapping[str, Trajectory], rig: RigSpec) -> rrb.Blu
     ]
     if any(traj.qp_solve_time_us is not None for traj in runs.values()):
         plots.append(rrb.TimeSeriesView(origin=f"/{_QP_ENTITY}", name="QP solve time (us)"))
-    spatial: list[rrb.View] = []
-    if any(_has_shapes(traj) for traj in runs.values()):
-        spatial.append(
-            rrb.Spatial2DView(
-                origin="/",
-                contents="/beam/**",
-                name="Beam (m, world frame)",
-                visual_bounds=_beam_bounds(runs, rig),
-            )
+    if any(traj.error is not None for traj in runs.values()):
+        plots.append(rrb.TextLogView(origin="/events", name="Run errors"))
+    title = "Beam (m, world frame)"
+    if deflection_scale != 1.0:
+        title = f"Beam (m, world frame; deformation x{deflection_scale:g})"
+    spatial: list[rrb.View] = [
+        rrb.Spatial2DView(
+            origin="/",
+            contents="/beam/**",
+            name=title,
+            visual_bounds=_beam_bounds(runs, rig, deflection_scale),
         )
+    ]
     for channel in _prediction_channels(runs):
         box = _prediction_box(runs, rig, channel)
         spatial.append(
@@ -235,12 +264,18 @@ def recording_blueprint(runs: Mapping[str, Trajectory], rig: RigSpec) -> rrb.Blu
                 visual_bounds=box.bounds(),
             )
         )
-    grid = rrb.Grid(*plots, grid_columns=2)
-    if not spatial:
-        return rrb.Blueprint(grid, collapse_panels=True)
     shares = [2.0] + [1.0] * (len(spatial) - 1)
-    left = rrb.Vertical(*spatial, row_shares=shares)
-    return rrb.Blueprint(rrb.Horizontal(left, grid, column_shares=[2, 3]), collapse_panels=True)
+    layout = rrb.Horizontal(
+        rrb.Vertical(*spatial, row_shares=shares),
+        rrb.Grid(*plots, grid_columns=2),
+        column_shares=[2, 3],
+    )
+    return rrb.Blueprint(
+        layout,
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="expanded"),
+    )
 
 
 # ---------------------------------------------------------------------------- validation
@@ -324,6 +359,10 @@ def _check_shapes(name: str, traj: Trajectory) -> None:
 
 
 # ---------------------------------------------------------------------------- helpers
+def _is_real(value: object) -> bool:
+    return isinstance(value, int | float | np.floating | np.integer) and not isinstance(value, bool)
+
+
 def _has_shapes(traj: Trajectory) -> bool:
     return np.asarray(traj.beam_shapes).size > 0
 
@@ -460,6 +499,18 @@ def _log_qp_times(rec: rr.RecordingStream, runs: Mapping[str, Trajectory]) -> No
         )
 
 
+def _log_errors(rec: rr.RecordingStream, runs: Mapping[str, Trajectory]) -> None:
+    """A run that stopped early: its error text at its last record time."""
+    for name, traj in runs.items():
+        if traj.error is None:
+            continue
+        rec.send_columns(
+            f"/events/{name}",
+            indexes=[_sim_time(np.asarray(traj.time)[-1:])],
+            columns=rr.TextLog.columns(text=[f"{name}: {traj.error}"], level=["ERROR"]),
+        )
+
+
 # ---------------------------------------------------------------------------- beam
 def arc_length(shapes: np.ndarray, length: float) -> np.ndarray:
     """Material coordinate of every polyline point, from the root, m.
@@ -553,6 +604,47 @@ def rigid_lines(theta: np.ndarray, rig: RigSpec) -> np.ndarray:
     return radii[None, :, None] * direction[:, None, :]
 
 
+def tip_points(
+    theta: np.ndarray, tip_deflection: np.ndarray, rig: RigSpec, scale: float = 1.0
+) -> np.ndarray:
+    """The deflected tip in world coordinates, m, shape (N, 2).
+
+    ``R(theta) @ [r + L, scale * w(L)]`` with the hub-frame tip deflection ``w(L)`` (m)
+    taken as transverse (small deflection; the axial shortening is of second order).
+    """
+    c, s = np.cos(theta), np.sin(theta)
+    x, w = rig.hub.radius + rig.beam.length, scale * np.asarray(tip_deflection, dtype=float)
+    return np.stack([c * x - s * w, s * x + c * w], axis=-1)
+
+
+def magnify(shapes: np.ndarray, theta: np.ndarray, rig: RigSpec, scale: float) -> np.ndarray:
+    """Centre lines with their deformation from the rigid beam multiplied by ``scale``.
+
+    Parameters
+    ----------
+    shapes : ndarray, shape (S, n_points, 2)
+        Centre lines from root to tip, world frame, m.
+    theta : ndarray, shape (S,)
+        Hub angle at each shape, rad (the rigid beam's direction).
+    rig : RigSpec
+        Hub radius and beam length, m.
+    scale : float
+        1 returns ``shapes`` unchanged.
+
+    Returns
+    -------
+    ndarray, shape (S, n_points, 2)
+        ``rigid + scale * (shape - rigid)``, the rigid point at each point's material
+        coordinate (:func:`arc_length`), m.
+    """
+    if scale == 1.0:
+        return shapes
+    s = arc_length(shapes, rig.beam.length) + rig.hub.radius
+    direction = np.stack([np.cos(theta), np.sin(theta)], axis=-1)[:, None, :]
+    rigid = s[..., None] * direction
+    return rigid + scale * (shapes - rigid)
+
+
 def _hub_circle(rig: RigSpec) -> np.ndarray:
     """The hub outline: its radius, or 3 % of the beam length when it is (near) zero, m."""
     radius = max(rig.hub.radius, 0.03 * rig.beam.length)
@@ -560,38 +652,63 @@ def _hub_circle(rig: RigSpec) -> np.ndarray:
     return radius * np.stack([np.cos(phi), np.sin(phi)], axis=1)
 
 
-def _log_beams(rec: rr.RecordingStream, runs: Mapping[str, Trajectory], rig: RigSpec) -> None:
-    shaped = [(i, n, t) for i, (n, t) in enumerate(runs.items()) if _has_shapes(t)]
-    if not shaped:
-        return
+def _log_beams(
+    rec: rr.RecordingStream, runs: Mapping[str, Trajectory], rig: RigSpec, scale: float
+) -> None:
     rec.log("/beam", rr.Transform3D(rotation=_FLIP_Y), static=True)
     rec.log(
         "/beam/hub",
         rr.LineStrips2D([_hub_circle(rig)], colors=[_HUB_COLOUR], labels=["hub"]),
         static=True,
     )
-    for index, name, traj in shaped:
-        shapes = np.asarray(traj.beam_shapes, dtype=float)
-        times = np.asarray(traj.shape_time, dtype=float)
+    for index, (name, traj) in enumerate(runs.items()):
         base = f"/beam/{name}"
-        theta = np.interp(times, traj.time, traj.signals["theta"])
+        colour = run_colour(name, index)
+        theta = np.asarray(traj.signals["theta"], dtype=float)
+        tips = tip_points(theta, traj.signals["tip_deflection"], rig, scale)
+        rec.send_columns(
+            f"{base}/tip",
+            indexes=[_sim_time(traj.time)],
+            columns=rr.Points2D.columns(positions=tips).partition(np.ones(len(tips), int)),
+        )
+        rec.log(
+            f"{base}/tip",
+            rr.Points2D.from_fields(
+                colors=[colour],
+                radii=rr.Radius.ui_points(3.0),
+                labels=[f"{name} tip"],
+                show_labels=False,
+            ),
+            static=True,
+        )
+        if not _has_shapes(traj):
+            _strip_column(rec, f"{base}/rigid", traj.time, rigid_lines(theta, rig))
+            _strip_style(rec, f"{base}/rigid", colour, 1.0, f"{name} rigid (no shapes)")
+            continue
+        times = np.asarray(traj.shape_time, dtype=float)
+        theta_s = np.interp(times, traj.time, theta)
+        shapes = magnify(np.asarray(traj.beam_shapes, dtype=float), theta_s, rig, scale)
+        _strip_column(rec, f"{base}/centre_line", times, shapes)
+        _strip_column(rec, f"{base}/rigid", times, rigid_lines(theta_s, rig))
+        _strip_style(rec, f"{base}/centre_line", colour, 1.5, name)
+        _strip_style(rec, f"{base}/rigid", _RIGID_COLOUR, 0.5, f"{name} rigid")
         films = (
             ("actuator", rig.actuator, _ACTUATOR_COLOUR),
             ("sensor", rig.sensor, _SENSOR_COLOUR),
         )
-        _strip_column(rec, f"{base}/centre_line", times, shapes)
-        _strip_column(rec, f"{base}/rigid", times, rigid_lines(theta, rig))
-        _strip_style(rec, f"{base}/centre_line", run_colour(name, index), 1.5, name)
-        _strip_style(rec, f"{base}/rigid", _RIGID_COLOUR, 0.5, f"{name} rigid")
-        for film_name, film, colour in films:
+        for film_name, film, film_colour in films:
             lines = patch_lines(shapes, rig, film.start, film.end, film.face_sign)
             _strip_column(rec, f"{base}/{film_name}", times, lines)
-            _strip_style(rec, f"{base}/{film_name}", colour, 3.0, f"{name} {film_name}")
+            _strip_style(rec, f"{base}/{film_name}", film_colour, 3.0, f"{name} {film_name}")
 
 
-def _beam_bounds(runs: Mapping[str, Trajectory], rig: RigSpec) -> rrb.VisualBounds2D:
-    """Bounds of all shapes and the hub, in the view's (y-down) frame, with a margin."""
-    clouds = [np.asarray(t.beam_shapes).reshape(-1, 2) for t in runs.values() if _has_shapes(t)]
+def _beam_bounds(runs: Mapping[str, Trajectory], rig: RigSpec, scale: float) -> rrb.VisualBounds2D:
+    """Bounds of every drawn tip and beam and the hub, in the view's (y-down) frame."""
+    clouds = [
+        tip_points(t.signals["theta"], t.signals["tip_deflection"], rig, scale)
+        for t in runs.values()
+    ]
+    clouds += [rigid_lines(t.signals["theta"], rig).reshape(-1, 2) for t in runs.values()]
     pts = np.concatenate([*clouds, _hub_circle(rig)])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     margin = 0.1 * max(float(np.max(hi - lo)), rig.beam.length)

@@ -104,9 +104,12 @@ def rig() -> RigSpec:
 
 @pytest.fixture(scope="module")
 def runs(rig: RigSpec) -> dict[str, Trajectory]:
+    failed = _trajectory(rig, 8, controller=False, shapes=True, phase=2.0)
+    failed.error = "plant failed during sample 8 (t = 0.16 s): solver diverged"
     return {
         "fem/mpc": _trajectory(rig, 25, controller=True, shapes=True, phase=0.0),
         "reduced/pi": _trajectory(rig, 20, controller=False, shapes=False, phase=1.0),
+        "fem/open_loop_motor": failed,
     }
 
 
@@ -169,7 +172,7 @@ _EXPECTED_SCALE = {
 }
 
 
-@pytest.mark.parametrize("run", ["fem/mpc", "reduced/pi"])
+@pytest.mark.parametrize("run", ["fem/mpc", "reduced/pi", "fem/open_loop_motor"])
 @pytest.mark.parametrize("signal", list(_EXPECTED_SCALE))
 def test_series_equal_the_trajectory(dataset, runs, run, signal):
     traj = runs[run]
@@ -211,9 +214,19 @@ def test_qp_solve_time_at_the_samples(dataset, runs):
 def test_runs_without_shapes_predictions_or_qp_are_skipped(dataset):
     entities = _entities(dataset)
     assert "/theta/reduced/pi" in entities
-    assert not any(e.startswith("/beam/reduced") for e in entities)
+    beam = {e for e in entities if e.startswith("/beam/reduced/pi")}
+    assert beam == {"/beam/reduced/pi/rigid", "/beam/reduced/pi/tip"}
     assert not any("/reduced/pi" in e for e in entities if e.startswith("/prediction"))
+    assert not any("open_loop" in e for e in entities if e.startswith("/prediction"))
     assert "/qp_solve_time/reduced/pi" not in entities
+    assert {e for e in entities if e.startswith("/events")} == {"/events/fem/open_loop_motor"}
+
+
+def test_run_error_is_logged_at_its_last_time(dataset, runs):
+    traj = runs["fem/open_loop_motor"]
+    t, cells = _rows(dataset, "/events/fem/open_loop_motor", "TextLog:text")
+    np.testing.assert_array_equal(t, _ns(traj.time[-1:]))
+    assert cells == [[f"fem/open_loop_motor: {traj.error}"]]
 
 
 # ---------------------------------------------------------------------------- beam
@@ -237,6 +250,52 @@ def test_patches_and_rigid_line_present(dataset, runs, rig, film):
     theta = np.interp(traj.shape_time, traj.time, traj.theta)
     tip = (rig.hub.radius + rig.beam.length) * np.stack([np.cos(theta), np.sin(theta)], axis=1)
     np.testing.assert_allclose(np.stack(rigid)[:, 1], tip, **F32)
+
+
+def _tips(traj: Trajectory, rig: RigSpec, scale: float = 1.0) -> np.ndarray:
+    """R(theta) [r + L, scale * w], written out independently of the module."""
+    x = rig.hub.radius + rig.beam.length
+    w = scale * traj.tip_deflection
+    c, s = np.cos(traj.theta), np.sin(traj.theta)
+    return np.stack([x * c - w * s, x * s + w * c], axis=1)
+
+
+@pytest.mark.parametrize("run", ["fem/mpc", "reduced/pi"])
+def test_tip_marker_follows_angle_and_deflection(dataset, runs, rig, run):
+    traj = runs[run]
+    t, cells = _rows(dataset, f"/beam/{run}/tip", "Points2D:positions")
+    np.testing.assert_array_equal(t, _ns(traj.time))
+    np.testing.assert_allclose(np.array([c[0] for c in cells]), _tips(traj, rig), **F32)
+
+
+def test_rigid_beam_for_a_run_without_shapes(dataset, runs, rig):
+    traj = runs["reduced/pi"]
+    t, strips = _strips(dataset, "/beam/reduced/pi/rigid")
+    np.testing.assert_array_equal(t, _ns(traj.time))
+    root = rig.hub.radius * np.stack([np.cos(traj.theta), np.sin(traj.theta)], axis=1)
+    np.testing.assert_allclose(np.stack(strips)[:, 0], root, **F32)
+    x = rig.hub.radius + rig.beam.length
+    tip = x * np.stack([np.cos(traj.theta), np.sin(traj.theta)], axis=1)
+    np.testing.assert_allclose(np.stack(strips)[:, 1], tip, **F32)
+
+
+def test_deflection_scale_magnifies_only_the_beam_view(tmp_path, runs, rig):
+    """With scale 10 the centre line's departure from the rigid beam is 10 times larger."""
+    traj = runs["fem/mpc"]
+    path = write_recording(tmp_path / "x10.rrd", {"fem/mpc": traj}, rig, deflection_scale=10.0)
+    with rr.server.Server(host="127.0.0.1", datasets={"x10": [str(path)]}) as server:
+        ds = server.client().get_dataset("x10")
+        _, strips = _strips(ds, "/beam/fem/mpc/centre_line")
+        _, tips = _rows(ds, "/beam/fem/mpc/tip", "Points2D:positions")
+        _, theta = _scalars(ds, "/theta/fem/mpc")
+    theta_s = np.interp(traj.shape_time, traj.time, traj.theta)
+    s = arc_length(traj.beam_shapes, rig.beam.length) + rig.hub.radius
+    rigid = s[..., None] * np.stack([np.cos(theta_s), np.sin(theta_s)], -1)[:, None, :]
+    np.testing.assert_allclose(
+        np.stack(strips) - rigid, 10.0 * (traj.beam_shapes - rigid), rtol=1e-5, atol=1e-6
+    )
+    np.testing.assert_allclose(np.array([c[0] for c in tips]), _tips(traj, rig, 10.0), **F32)
+    np.testing.assert_allclose(theta, np.degrees(traj.theta), rtol=1e-12)
 
 
 def test_hub_and_display_transform_are_static(dataset):
@@ -349,14 +408,36 @@ def test_blueprint_lays_out_every_view(runs, rig):
     assert "/qp_solve_time" in origins
     assert any(n.startswith("Beam") for n in names)
     assert sum(n.startswith("MPC prediction") for n in names) == 2
+    assert "/events" in origins, "a run stopped early: its error is shown"
     kinds = {type(v).__name__ for v in views}
-    assert kinds == {"TimeSeriesView", "Spatial2DView"}
+    assert kinds == {"TimeSeriesView", "Spatial2DView", "TextLogView"}
 
 
 def test_blueprint_without_shapes_or_predictions(runs, rig):
     views = _views(recording_blueprint({"reduced/pi": runs["reduced/pi"]}, rig))
-    assert {type(v).__name__ for v in views} == {"TimeSeriesView"}
-    assert "/qp_solve_time" not in [str(v.origin) for v in views]
+    spatial = [v for v in views if isinstance(v, rrb.Spatial2DView)]
+    assert [str(v.name) for v in spatial] == ["Beam (m, world frame)"], "beam view only"
+    origins = [str(v.origin) for v in views]
+    assert "/qp_solve_time" not in origins
+    assert "/events" not in origins
+
+
+def test_spawn_streams_to_a_viewer_as_well(tmp_path, monkeypatch, runs, rig):
+    """spawn=True starts a viewer (rr.spawn, not connected itself) and adds a gRPC sink.
+
+    No viewer is started here: rr.spawn is replaced by a recorder, and the gRPC sink by a
+    second file sink, which must then receive the same recording.
+    """
+    calls = []
+    mirror = tmp_path / "viewer.rrd"
+    monkeypatch.setattr(rr, "spawn", lambda **kw: calls.append(kw))
+    monkeypatch.setattr(rr, "GrpcSink", lambda *a, **kw: rr.FileSink(str(mirror)))
+    path = write_recording(tmp_path / "a.rrd", {"reduced/pi": runs["reduced/pi"]}, rig, spawn=True)
+    assert len(calls) == 1 and calls[0]["connect"] is False
+    assert path.stat().st_size > 0 and mirror.stat().st_size > 0
+    with rr.server.Server(host="127.0.0.1", datasets={"m": [str(mirror)]}) as server:
+        _, theta = _scalars(server.client().get_dataset("m"), "/theta/reduced/pi")
+    np.testing.assert_allclose(theta, np.degrees(runs["reduced/pi"].theta), rtol=1e-12)
 
 
 # ---------------------------------------------------------------------------- errors
@@ -413,6 +494,13 @@ def test_bad_runs_raise(tmp_path, rig, runs_arg, match):
         write_recording(tmp_path / "bad.rrd", runs_arg, rig)
 
 
-def test_bad_set_point_raises(tmp_path, runs, rig):
+@pytest.mark.parametrize("set_point", [float("nan"), "1.0", True])
+def test_bad_set_point_raises(tmp_path, runs, rig, set_point):
     with pytest.raises(ValueError, match="set_point must be a finite angle"):
-        write_recording(tmp_path / "bad.rrd", runs, rig, set_point=float("nan"))
+        write_recording(tmp_path / "bad.rrd", runs, rig, set_point=set_point)
+
+
+@pytest.mark.parametrize("scale", [0.0, -1.0, float("inf"), None])
+def test_bad_deflection_scale_raises(tmp_path, runs, rig, scale):
+    with pytest.raises(ValueError, match="deflection_scale must be positive and finite"):
+        write_recording(tmp_path / "bad.rrd", runs, rig, deflection_scale=scale)
