@@ -20,6 +20,8 @@ from fem_plant.rig import RigSpec
 from fem_plant.system import BeamSystem, build_system, simulation_settings
 
 __all__ = [
+    "DEFAULT_JUMP_SUBSTEPS",
+    "DEFAULT_NEWTON_ABSOLUTE_TOLERANCE",
     "DEFAULT_NEWTON_TOLERANCE",
     "DEFAULT_N_ELEMENTS",
     "DEFAULT_STEP_SIZE",
@@ -34,6 +36,11 @@ DEFAULT_N_ELEMENTS = 16
 DEFAULT_STEP_SIZE = 2e-3
 #: Default Newton relative residual tolerance (docs/fem_plant.md, Newton study).
 DEFAULT_NEWTON_TOLERANCE = 1e-5
+#: Default split of the first integrator step after an input change (step-size study).
+DEFAULT_JUMP_SUBSTEPS = 8
+#: Default Newton absolute residual tolerance: 10x above the residual's round-off floor
+#: (~1e-8, measured), which Exudyn's default 1e-10 is below (docs/fem_plant.md).
+DEFAULT_NEWTON_ABSOLUTE_TOLERANCE = 1e-7
 
 _DRIVES = ("motor", "prescribed")
 _HUB_BC = ("clamped", "free")
@@ -84,13 +91,24 @@ class FemPlant:
         ``f'(t) -> rad/s`` for a callable ``hub_angle``; when omitted it is a central
         difference of ``hub_angle`` (which is then evaluated at ``t +/- 1e-6`` s).
     newton_tolerance : float, default 1e-5
-        Newton's relative residual tolerance.
+        Newton's relative residual tolerance (per integrator step, relative to the step's
+        initial residual).
+    newton_absolute_tolerance : float, default 1e-7
+        Newton's absolute tolerance on the residual norm; must exceed the round-off floor
+        (~1e-8) so that steps with tiny loads converge.
     modified_newton : bool, default True
         Reuse Jacobians while Newton contracts (faster; same converged result).
     spectral_radius : float, default 0.9
         Generalized-alpha spectral radius at infinite frequency, in [0, 1].
     max_newton_iterations : int, default 25
         Newton iterations per integrator step before :class:`PlantError`.
+    jump_substeps : int, default 8
+        When the input changes, the first integrator step of ``step`` is split into this
+        many equal steps. Generalized-alpha carries the (algorithmic) acceleration across a
+        zero-order-hold jump, a first-order error proportional to the step that spans the
+        jump; splitting that step divides the error by about this factor at the cost of
+        ``jump_substeps - 1`` extra steps per input change (none for a held input).
+        1 disables it (docs/fem_plant.md, step-size study).
 
     Attributes
     ----------
@@ -124,9 +142,11 @@ class FemPlant:
         hub_rate: Callable[[float], float] | None = None,
         *,
         newton_tolerance: float = DEFAULT_NEWTON_TOLERANCE,
+        newton_absolute_tolerance: float = DEFAULT_NEWTON_ABSOLUTE_TOLERANCE,
         modified_newton: bool = True,
         spectral_radius: float = 0.9,
         max_newton_iterations: int = 25,
+        jump_substeps: int = DEFAULT_JUMP_SUBSTEPS,
     ) -> None:
         # ---- validate everything before Exudyn is touched
         if not isinstance(rig, RigSpec):
@@ -151,6 +171,9 @@ class FemPlant:
             if not math.isfinite(float(hub_angle)):
                 raise ValueError(f"hub_angle must be finite, got {hub_angle!r}")
         self.newton_tolerance = _check_positive_float("newton_tolerance", newton_tolerance, "1")
+        self.newton_absolute_tolerance = _check_positive_float(
+            "newton_absolute_tolerance", newton_absolute_tolerance, "residual units"
+        )
         if not 0.0 <= float(spectral_radius) <= 1.0:
             raise ValueError(f"spectral_radius must be in [0, 1], got {spectral_radius!r}")
         if (
@@ -167,6 +190,13 @@ class FemPlant:
         self.modified_newton = bool(modified_newton)
         self.spectral_radius = float(spectral_radius)
         self.max_newton_iterations = int(max_newton_iterations)
+        if (
+            isinstance(jump_substeps, bool)
+            or not isinstance(jump_substeps, int | np.integer)
+            or jump_substeps < 1
+        ):
+            raise ValueError(f"jump_substeps must be an integer >= 1, got {jump_substeps!r}")
+        self.jump_substeps = int(jump_substeps)
 
         # ---- hub boundary condition
         self._angle_fn: Callable[[float], float] | None = None
@@ -203,6 +233,7 @@ class FemPlant:
             step_size=self.step_size,
             end_time=self.step_size,
             newton_tolerance=self.newton_tolerance,
+            newton_absolute_tolerance=self.newton_absolute_tolerance,
             modified_newton=self.modified_newton,
             spectral_radius=self.spectral_radius,
             max_iterations=self.max_newton_iterations,
@@ -284,6 +315,8 @@ class FemPlant:
         self._settings.timeIntegration.startTime = 0.0
         self._settings.timeIntegration.endTime = self.step_size
         self._solver.InitializeSolver(mbs, self._settings)
+        self._loads = (0.0, 0.0)  # the loads the initial accelerations were computed with
+        self._steps_taken = 0
 
         self.time = 0.0
         self.u = np.zeros(2)
@@ -335,17 +368,17 @@ class FemPlant:
         mbs.SetLoadParameter(sys_.actuator_start_load, "loadVector", [0.0, 0.0, moment])
         mbs.SetLoadParameter(sys_.actuator_end_load, "loadVector", [0.0, 0.0, -moment])
 
-        it = self._solver.it
         t_end = self.time + dt
-        it.startTime = self.time
-        it.endTime = t_end
-        it.currentStepSize = h
-        it.maxStepSize = h
-        ok = self._solver.SolveSteps(mbs, self._settings)
-        if not ok or abs(it.currentTime - t_end) > 1e-9 * max(1.0, t_end):
-            reason = self._solver.GetErrorString().strip() or self._describe_failure()
-            self._failure = PlantError(it.currentTime, reason, self.time)
-            raise self._failure
+        if (v_m, v_p) != self._loads and self.jump_substeps > 1:
+            # The input jumped: take the first step h in jump_substeps equal pieces (the
+            # jump error of generalized-alpha scales with the step that spans the jump).
+            t_split = self.time + h
+            self._advance(self.time, t_split, self.jump_substeps)
+            if n_sub > 1:
+                self._advance(t_split, t_end, n_sub - 1)
+        else:
+            self._advance(self.time, t_end, n_sub)
+        self._loads = (v_m, v_p)
 
         self.time = t_end
         self.u = np.array([v_m, v_p])
@@ -353,6 +386,21 @@ class FemPlant:
         self.clip_count += int(clipped)
         self._read_state()
         return np.array([self.signals["v_theta"], self.signals["v_oc"]])
+
+    def _advance(self, t_start: float, t_end: float, n_steps: int) -> None:
+        """Advance Exudyn from ``t_start`` to ``t_end`` (s) in ``n_steps`` equal steps."""
+        it = self._solver.it
+        h = (t_end - t_start) / n_steps
+        it.startTime = t_start
+        it.endTime = t_end
+        it.currentStepSize = h
+        it.maxStepSize = h
+        ok = self._solver.SolveSteps(self._sys.mbs, self._settings)
+        self._steps_taken += n_steps
+        if not ok or abs(it.currentTime - t_end) > 1e-9 * max(1.0, t_end):
+            reason = self._solver.GetErrorString().strip() or self._describe_failure()
+            self._failure = PlantError(it.currentTime, reason, self.time)
+            raise self._failure
 
     def _describe_failure(self) -> str:
         conv = self._solver.conv
@@ -447,9 +495,10 @@ class FemPlant:
         return total
 
     def solver_statistics(self) -> dict[str, int]:
-        """Counters since reset: integrator steps, Newton iterations, Jacobians."""
+        """Solver counters since reset: integrator steps, Newton iterations, Jacobians."""
         it = self._solver.it
         return {
+            "steps": self._steps_taken,
             "newton_iterations": int(it.newtonStepsCount),
             "jacobians": int(it.newtonJacobiCount),
         }
@@ -503,8 +552,11 @@ class FemPlant:
         ss.solution.file.write = False
         ss.solution.sensors.active = False
         ss.staticSolver.verboseMode = 0
-        ss.staticSolver.newton.relativeTolerance = 1e-9
-        ss.staticSolver.numberOfLoadSteps = 10
+        # The residual is relative to the load step's initial residual; its round-off
+        # floor (axial terms, EA ~ 1e6 N) is ~1e-7 for small loads, so 1e-6 is the
+        # tightest safe value; Newton is quadratic, so the deflection is far more exact.
+        ss.staticSolver.newton.relativeTolerance = 1e-6
+        ss.staticSolver.numberOfLoadSteps = 1
         ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
         solver = exu.MainSolverStatic()
         if not solver.SolveSystem(mbs, ss):

@@ -37,6 +37,8 @@ from fem_plant.rig import RigSpec
 
 __all__ = ["HUB_MODES", "BeamSystem", "build_system", "simulation_settings"]
 
+LINEAR_SOLVER = exu.LinearSolverType.EigenSparse
+
 #: How the hub is held: free on its joint (motor, friction), clamped at a fixed angle,
 #: or driven along a prescribed angle history.
 HUB_MODES = ("free", "clamped", "prescribed")
@@ -237,7 +239,7 @@ def build_system(
     tip_mass_node = None
     if rig.tip_mass > 0.0:
         tip_mass_node = mbs.AddNode(NodePoint2D(referenceCoordinates=[float(node_x[-1]), 0.0]))
-        mbs.AddObject(ObjectMassPoint2D(nodeNumber=tip_mass_node, physicsMass=rig.tip_mass))
+        mbs.AddObject(ObjectMassPoint2D(nodeNumber=tip_mass_node, mass=rig.tip_mass))
         m_a = mbs.AddMarker(MarkerNodePosition(nodeNumber=nodes[-1]))
         m_b = mbs.AddMarker(MarkerNodePosition(nodeNumber=tip_mass_node))
         mbs.AddObject(ObjectJointRevolute2D(markerNumbers=[m_a, m_b]))
@@ -268,6 +270,7 @@ def simulation_settings(
     step_size: float,
     end_time: float,
     newton_tolerance: float,
+    newton_absolute_tolerance: float,
     modified_newton: bool,
     spectral_radius: float,
     max_iterations: int,
@@ -283,6 +286,10 @@ def simulation_settings(
         Initial end time (the plant moves it per call), s.
     newton_tolerance : float
         Newton's relative residual tolerance (see docs/fem_plant.md for the study).
+    newton_absolute_tolerance : float
+        Newton's absolute tolerance on the residual norm (mixed units: N and N m on the
+        ODE2 rows). It must sit above the residual's round-off floor (~1e-8 for this
+        model), or steps with small loads can never converge.
     modified_newton : bool
         Reuse the Jacobian across iterations and steps while Newton contracts.
     spectral_radius : float
@@ -305,7 +312,8 @@ def simulation_settings(
     ti.automaticStepSize = False
     ti.generalizedAlpha.spectralRadius = spectral_radius
     ti.newton.relativeTolerance = newton_tolerance
+    ti.newton.absoluteTolerance = newton_absolute_tolerance
     ti.newton.useModifiedNewton = modified_newton
     ti.newton.maxIterations = max_iterations
-    ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    ss.linearSolver.solverType = LINEAR_SOLVER
     return ss
