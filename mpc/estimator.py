@@ -1,0 +1,369 @@
+"""State estimators for the MPC: a steady-state Kalman filter with disturbance
+integrators (MATLAB's default estimator) and full-state feedback as an ideal case.
+
+Both follow one small protocol: ``correct(y)`` returns the filtered estimate
+``x_hat(k|k)`` of the estimator's *prediction model* state, ``predict(u)`` advances the
+estimate with the input applied at step k, and ``A``, ``B``, ``C`` are the matrices of
+that prediction model (the plant model augmented with disturbance states for the Kalman
+filter), which the MPC uses for its predictions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Literal, Protocol, runtime_checkable
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike
+
+from mpc._checks import FloatArray, as_matrix, as_vector, frozen
+from mpc.defaults import (
+    KF_DISTURBANCE_NOISE_STD,
+    KF_INPUT_NOISE_STD,
+    KF_MEASUREMENT_NOISE_STD,
+    KF_STATE_NOISE_STD,
+)
+from mpc.errors import MPCError
+
+__all__ = ["Estimator", "FullStateEstimator", "KalmanEstimator", "read_model"]
+
+
+@runtime_checkable
+class Estimator(Protocol):
+    """What :class:`mpc.LinearMPC` needs from a state estimator."""
+
+    A: FloatArray  #: (n_x, n_x) prediction-model state matrix
+    B: FloatArray  #: (n_x, nu) prediction-model input matrix, V -> state
+    C: FloatArray  #: (ny, n_x) prediction-model output matrix, state -> V
+    state_names: tuple[str, ...]
+
+    def reset(self, x0: ArrayLike | None = None) -> None:
+        """Restart from ``x0`` (default zero), shape (n_x,)."""
+
+    def correct(self, y_measured: FloatArray) -> FloatArray:
+        """Measurement update with y(k), shape (ny,) V; return x_hat(k|k), shape (n_x,)."""
+
+    def predict(self, u: FloatArray) -> None:
+        """Time update with the input u(k), shape (nu,) V, applied over [k, k+1)."""
+
+
+def read_model(model: object) -> tuple[FloatArray, FloatArray, FloatArray, float, tuple[str, ...]]:
+    """Return ``(A, B, C, Ts, state_names)`` of a discrete model, validated.
+
+    Parameters
+    ----------
+    model : object
+        Anything with attributes ``A`` (n, n), ``B`` (n, nu), ``C`` (ny, n), ``D`` (ny, nu)
+        and ``Ts`` (s, > 0), e.g. ``reduced_model.DiscreteModel``. ``D`` must be zero: the
+        controller computes u(k) from y(k), so a direct feedthrough would be an algebraic
+        loop (MATLAB's MPC Toolbox makes the same requirement).
+
+    Raises
+    ------
+    MPCError
+        Naming ``model`` if an attribute is missing, the shapes disagree, ``Ts`` is not a
+        positive sampling time (a continuous model) or ``D`` is not zero.
+    """
+    for attr in ("A", "B", "C", "Ts"):
+        if not hasattr(model, attr):
+            raise MPCError(
+                f"model: needs attribute {attr!r} (a discrete model with A, B, C, D, Ts)"
+            )
+    Ts_raw = model.Ts  # type: ignore[attr-defined]
+    try:
+        Ts = float(Ts_raw)
+    except (TypeError, ValueError) as exc:
+        raise MPCError(f"model: Ts must be a positive sampling time in s, got {Ts_raw!r}") from exc
+    if not np.isfinite(Ts) or Ts <= 0.0:
+        raise MPCError(f"model: not a discrete model, Ts must be > 0 s, got {Ts_raw!r}")
+    A = as_matrix("model.A", model.A, (None, None))  # type: ignore[attr-defined]
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise MPCError(f"model.A: expected a square matrix, got {A.shape}")
+    B = as_matrix("model.B", model.B, (n, None))  # type: ignore[attr-defined]
+    C = as_matrix("model.C", model.C, (None, n))  # type: ignore[attr-defined]
+    D_raw = getattr(model, "D", None)
+    if D_raw is not None:
+        D = as_matrix("model.D", D_raw, (C.shape[0], B.shape[1]))
+        if np.any(D != 0.0):
+            raise MPCError("model.D: must be zero (no direct feedthrough from u(k) to y(k))")
+    names = getattr(model, "state_names", None)
+    if names is None or len(names) != n:
+        names = tuple(f"x{i}" for i in range(n))
+    return frozen(A), frozen(B), frozen(C), Ts, tuple(str(s) for s in names)
+
+
+def _observable_at_one(A: FloatArray, C: FloatArray) -> bool:
+    """PBH test at z = 1: rank [I - A; C] == n (tolerance relative to the norms)."""
+    n = A.shape[0]
+    M = np.vstack([np.eye(n) - A, C])
+    s = np.linalg.svd(M, compute_uv=False)
+    return bool(s[-1] > 1e-9 * max(1.0, s[0]))
+
+
+class KalmanEstimator:
+    """Steady-state Kalman filter on the model augmented with disturbance integrators.
+
+    The prediction model is ``x_a = [x; d_out; d_in]`` with
+
+    ``x(k+1) = A x + B u + B[:, in] d_in``, ``d(k+1) = d(k) + w_d``,
+    ``y = C x + E_out d_out + v``,
+
+    i.e. integrated white noise added to the chosen measured outputs (MATLAB's default
+    output disturbance model) and optionally to chosen inputs. With as many integrators
+    as the plant's integrating modes need (see Notes) a constant model error leaves no
+    steady-state offset.
+
+    Parameters
+    ----------
+    model : object
+        Discrete model with ``A`` (n, n), ``B`` (n, nu), ``C`` (ny, n), ``D`` = 0, ``Ts`` (s).
+    measurement_noise_std : float or array_like, shape (ny,), optional
+        Standard deviation of the measurement noise v, V. Default
+        :data:`mpc.defaults.KF_MEASUREMENT_NOISE_STD` (G6).
+    input_noise_std : float or array_like, shape (nu,), optional
+        Standard deviation of white noise added to each input (process noise ``B w_u``), V.
+        Default :data:`mpc.defaults.KF_INPUT_NOISE_STD` (G6).
+    disturbance_noise_std : float, optional
+        Standard deviation of the white noise driving each disturbance integrator, V per
+        sample (output disturbances) or V per sample (input disturbances).
+        Default :data:`mpc.defaults.KF_DISTURBANCE_NOISE_STD` (G6).
+    state_noise_std : float, optional
+        Small white noise on every model state (state units), which keeps the Riccati
+        equation well posed. Default :data:`mpc.defaults.KF_STATE_NOISE_STD`.
+    output_disturbances : "auto" or sequence of int, optional
+        Outputs that get an integrator. ``"auto"`` (default, MATLAB's rule): every output in
+        order, skipping one whose integrator would make the augmented model unobservable.
+        On the flexible-link model the v_theta integrator is skipped (the hub angle is
+        itself an integrator seen only through v_theta), v_oc gets one.
+    input_disturbances : sequence of int, optional
+        Inputs that get an integrated input disturbance (e.g. ``(0,)`` for a constant load
+        torque on the hub). Default none.
+
+    Notes
+    -----
+    Offset-free tracking needs the augmented model to be observable and, at a steady state,
+    the innovation to vanish. The hub integrator of the flexible link plays the role of the
+    v_theta disturbance for any model error that leaves the steady-state motor voltage at
+    zero (stiffness, damping, inertia errors); a constant load torque needs
+    ``input_disturbances=(0,)``.
+
+    The gain is that of the "current" filter: ``x_hat(k|k) = x_hat(k|k-1) + M (y - C
+    x_hat(k|k-1))`` with ``M = P C^T (C P C^T + R)^-1`` and P from
+    :func:`scipy.linalg.solve_discrete_are`.
+    """
+
+    def __init__(
+        self,
+        model: object,
+        *,
+        measurement_noise_std: ArrayLike | None = None,
+        input_noise_std: ArrayLike | None = None,
+        disturbance_noise_std: float | None = None,
+        state_noise_std: float | None = None,
+        output_disturbances: Literal["auto"] | Sequence[int] = "auto",
+        input_disturbances: Sequence[int] = (),
+    ) -> None:
+        A, B, C, Ts, names = read_model(model)
+        n, nu, ny = A.shape[0], B.shape[1], C.shape[0]
+        self.Ts = Ts
+        sig_y = as_vector(
+            "measurement_noise_std",
+            _default(measurement_noise_std, KF_MEASUREMENT_NOISE_STD, ny, "measurement_noise_std"),
+            ny,
+            positive=True,
+        )
+        sig_u = as_vector(
+            "input_noise_std",
+            _default(input_noise_std, KF_INPUT_NOISE_STD, nu, "input_noise_std"),
+            nu,
+            nonnegative=True,
+        )
+        sig_d = as_vector(
+            "disturbance_noise_std",
+            KF_DISTURBANCE_NOISE_STD if disturbance_noise_std is None else disturbance_noise_std,
+            1,
+            positive=True,
+        )[0]
+        sig_x = as_vector(
+            "state_noise_std",
+            KF_STATE_NOISE_STD if state_noise_std is None else state_noise_std,
+            1,
+            nonnegative=True,
+        )[0]
+        in_idx = _indices("input_disturbances", input_disturbances, nu)
+        base_A = np.block([[A, B[:, in_idx]], [np.zeros((len(in_idx), n)), np.eye(len(in_idx))]])
+        base_C = np.hstack([C, np.zeros((ny, len(in_idx)))])
+        if output_disturbances == "auto":
+            out_idx: list[int] = []
+            for j in range(ny):
+                trial = [*out_idx, j]
+                if _observable_at_one(*_augment(base_A, base_C, trial)):
+                    out_idx = trial
+        elif isinstance(output_disturbances, str):
+            raise MPCError(
+                f"output_disturbances: expected 'auto' or indices, got {output_disturbances!r}"
+            )
+        else:
+            out_idx = _indices("output_disturbances", output_disturbances, ny)
+        Aa, Ca = _augment(base_A, base_C, out_idx)
+        na = Aa.shape[0]
+        if not _observable_at_one(Aa, Ca):
+            raise MPCError(
+                "output_disturbances: the augmented model is unobservable at z = 1 "
+                f"(outputs {out_idx}, inputs {in_idx}); drop an integrator"
+            )
+        # reorder to x_a = [x; d_out; d_in]
+        perm = list(range(n)) + list(range(n + len(in_idx), na)) + list(range(n, n + len(in_idx)))
+        Aa = Aa[np.ix_(perm, perm)]
+        Ca = Ca[:, perm]
+        Ba = np.vstack([B, np.zeros((na - n, nu))])
+        Q = np.zeros((na, na))
+        Q[:n, :n] = B @ np.diag(sig_u**2) @ B.T + sig_x**2 * np.eye(n)
+        Q[n:, n:] = sig_d**2 * np.eye(na - n)
+        R = np.diag(sig_y**2)
+        try:
+            P = scipy.linalg.solve_discrete_are(Aa.T, Ca.T, Q, R)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise MPCError(
+                f"model: the Kalman filter Riccati equation has no solution ({exc})"
+            ) from exc
+        S = Ca @ P @ Ca.T + R
+        M = np.linalg.solve(S, Ca @ P).T  # P C^T S^-1, S symmetric
+        self.A = frozen(Aa)
+        self.B = frozen(Ba)
+        self.C = frozen(Ca)
+        self.gain = frozen(M)  #: (n_a, ny) filter gain M
+        self.P = frozen(P)  #: (n_a, n_a) steady-state prior covariance
+        self.output_disturbances = tuple(out_idx)
+        self.input_disturbances = tuple(in_idx)
+        self.state_names = (
+            names + tuple(f"d_out[{j}]" for j in out_idx) + tuple(f"d_in[{j}]" for j in in_idx)
+        )
+        self.n_model_states = n
+        # hot-loop buffers: x_hat(k|k) = F x_hat(k|k-1) + M y
+        self._F = frozen(np.eye(na) - M @ Ca)
+        self._prior = np.zeros(na)
+        self._post = np.zeros(na)
+        self._tmp = np.zeros(na)
+
+    def reset(self, x0: ArrayLike | None = None) -> None:
+        """Restart the prior estimate x_hat(0|-1) at ``x0`` (shape (n_a,) or (n,)), default 0."""
+        self._prior[:] = 0.0
+        if x0 is not None:
+            x = np.asarray(x0, dtype=float).ravel()
+            sizes = (self.n_model_states, self.A.shape[0])
+            if x.shape[0] not in sizes or not np.all(np.isfinite(x)):
+                raise MPCError(
+                    f"x0: expected {self.n_model_states} or {self.A.shape[0]} finite values, "
+                    f"got shape {np.shape(x0)}"
+                )
+            self._prior[: x.shape[0]] = x
+        self._post[:] = self._prior
+
+    def correct(self, y_measured: FloatArray) -> FloatArray:
+        """Measurement update; ``y_measured`` shape (ny,) V, checked by the caller.
+
+        Returns the internal buffer x_hat(k|k), shape (n_a,); copy it to keep it.
+        """
+        np.dot(self._F, self._prior, out=self._post)
+        np.dot(self.gain, y_measured, out=self._tmp)
+        self._post += self._tmp
+        return self._post
+
+    def predict(self, u: FloatArray) -> None:
+        """Time update x_hat(k+1|k) = A x_hat(k|k) + B u(k); ``u`` shape (nu,) V."""
+        np.dot(self.A, self._post, out=self._prior)
+        np.dot(self.B, u, out=self._tmp)
+        self._prior += self._tmp
+
+
+class FullStateEstimator:
+    """Ideal estimator: reads the true state from a callable (full-state feedback).
+
+    Parameters
+    ----------
+    model : object
+        Discrete model whose state the callable returns (A (n, n), B, C, D = 0, Ts).
+    measure_state : callable () -> array_like, shape (n,)
+        Returns the current true state x(k) in the model's coordinates.
+    output_disturbance : bool, optional
+        If True (default False), also estimate an output disturbance ``d = y - C x`` held
+        over the horizon (dead-beat), which makes tracking offset-free when the model
+        used for prediction is not the plant.
+    """
+
+    def __init__(
+        self,
+        model: object,
+        measure_state: Callable[[], ArrayLike],
+        *,
+        output_disturbance: bool = False,
+    ) -> None:
+        A, B, C, Ts, names = read_model(model)
+        if not callable(measure_state):
+            raise MPCError("measure_state: expected a callable returning the state, shape (n,)")
+        n, nu, ny = A.shape[0], B.shape[1], C.shape[0]
+        self.Ts = Ts
+        self.n_model_states = n
+        self._measure = measure_state
+        self._dist = bool(output_disturbance)
+        if self._dist:
+            self.A = frozen(np.block([[A, np.zeros((n, ny))], [np.zeros((ny, n)), np.eye(ny)]]))
+            self.B = frozen(np.vstack([B, np.zeros((ny, nu))]))
+            self.C = frozen(np.hstack([C, np.eye(ny)]))
+            self.state_names = names + tuple(f"d_out[{j}]" for j in range(ny))
+        else:
+            self.A, self.B, self.C, self.state_names = A, B, C, names
+        self._C_model = C
+        self._post = np.zeros(self.A.shape[0])
+
+    def reset(self, x0: ArrayLike | None = None) -> None:
+        """Nothing to reset; the state is read from the plant each step."""
+        self._post[:] = 0.0
+
+    def correct(self, y_measured: FloatArray) -> FloatArray:
+        """Return the true state read from ``measure_state`` (and y - C x if enabled)."""
+        n = self.n_model_states
+        x = np.asarray(self._measure(), dtype=float).ravel()
+        if x.shape != (n,) or not np.all(np.isfinite(x)):
+            raise MPCError(f"measure_state: expected {n} finite values, got shape {x.shape}")
+        self._post[:n] = x
+        if self._dist:
+            self._post[n:] = y_measured - self._C_model @ x
+        return self._post
+
+    def predict(self, u: FloatArray) -> None:
+        """Nothing to do: the next state is read from the plant."""
+
+
+def _augment(A: FloatArray, C: FloatArray, out_idx: Sequence[int]) -> tuple[FloatArray, FloatArray]:
+    n, ny, k = A.shape[0], C.shape[0], len(out_idx)
+    E = np.zeros((ny, k))
+    for col, j in enumerate(out_idx):
+        E[j, col] = 1.0
+    Aa = np.block([[A, np.zeros((n, k))], [np.zeros((k, n)), np.eye(k)]])
+    Ca = np.hstack([C, E])
+    return Aa, Ca
+
+
+def _indices(name: str, value: Sequence[int], size: int) -> list[int]:
+    try:
+        idx = [int(i) for i in value]
+    except (TypeError, ValueError) as exc:
+        raise MPCError(f"{name}: expected a sequence of indices, got {value!r}") from exc
+    if any(i < 0 or i >= size for i in idx) or len(set(idx)) != len(idx):
+        raise MPCError(f"{name}: indices must be distinct and in [0, {size}), got {idx}")
+    return sorted(idx)
+
+
+def _default(value: ArrayLike | None, default: Sequence[float], size: int, name: str) -> ArrayLike:
+    if value is not None:
+        return value
+    if len(default) != size:
+        raise MPCError(
+            f"{name}: the default {tuple(default)} is for the paper's 2x2 rig; "
+            f"give {size} values for this model"
+        )
+    return default

@@ -1,0 +1,216 @@
+"""The PI baseline: discrete PI on v_theta driving v_m, with anti-windup; v_p = 0.
+
+Gains by the symmetric optimum (Kessler), the standard tuning rule for a plant that is an
+integrator times a first-order lag, which is what the reduced model's hub dynamics are
+with the beam taken rigid (``N = 0``)::
+
+    v_theta / v_m = K / (s (tau s + 1)),   K = k_theta k_u / B_m,   tau = J / B_m,
+    J = J_h + rho A L^3 / 3.
+
+With the ratio ``a`` the rule puts the crossover at ``1 / (a tau)``, the PI zero at
+``1 / (a^2 tau)`` and gives the phase margin ``asin((a^2 - 1) / (a^2 + 1))``:
+``kp = 1 / (a K tau)``, ``Ti = a^2 tau``, ``ki = kp / Ti``. The default
+``a = 1 + sqrt(2)`` gives a 45 degree phase margin (G6).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from mpc import defaults
+from mpc._checks import FloatArray, as_positive_float, as_positive_int, frozen
+from mpc.errors import MPCError
+
+__all__ = ["PIController", "PIStep", "hub_dynamics", "symmetric_optimum"]
+
+
+def hub_dynamics(rig: object) -> tuple[float, float]:
+    """Rigid-beam hub dynamics of a rig: ``K`` (V/(V s)) and ``tau`` (s) of K/(s(tau s+1)).
+
+    Parameters
+    ----------
+    rig : RigSpec
+        Needs ``rig.hub.inertia`` (kg m^2), ``friction`` (N m s/rad), ``torque_constant``
+        (N m/V), ``encoder_gain`` (V/rad), ``rig.beam.mass_per_length`` (kg/m) and
+        ``length`` (m).
+    """
+    hub, beam = rig.hub, rig.beam  # type: ignore[attr-defined]
+    J = hub.inertia + beam.mass_per_length * beam.length**3 / 3.0
+    K = hub.encoder_gain * hub.torque_constant / hub.friction
+    return float(K), float(J / hub.friction)
+
+
+def symmetric_optimum(K: float, tau: float, a: float = defaults.PI_SO_RATIO) -> tuple[float, float]:
+    """Symmetric-optimum PI gains for ``K / (s (tau s + 1))``.
+
+    Parameters
+    ----------
+    K : float
+        Velocity gain of the plant, output units per input unit per s.
+    tau : float
+        Lag time constant, s.
+    a : float
+        Symmetric-optimum ratio, > 1; phase margin ``asin((a^2-1)/(a^2+1))``.
+
+    Returns
+    -------
+    kp : float
+        Proportional gain, input units per output unit (V/V).
+    ki : float
+        Integral gain, V/(V s).
+    """
+    K = as_positive_float("K", K)
+    tau = as_positive_float("tau", tau)
+    a = as_positive_float("a", a)
+    if a <= 1.0:
+        raise MPCError(f"a: the symmetric-optimum ratio must be > 1, got {a}")
+    kp = 1.0 / (a * K * tau)
+    return kp, kp / (a * a * tau)
+
+
+@dataclass(frozen=True)
+class PIStep:
+    """Record of one PI step.
+
+    Attributes
+    ----------
+    u : ndarray, shape (nu,)
+        Applied input, V.
+    error : float
+        Tracking error r - y of the controlled output, V.
+    integral : float
+        Integrator state (its contribution to the controlled input), V.
+    saturated : bool
+        True if the controlled input was at a limit.
+    """
+
+    u: FloatArray
+    error: float
+    integral: float
+    saturated: bool
+
+
+class PIController:
+    """Discrete PI on one output driving one input, the others held at zero.
+
+    ``u_c(k) = sat(kp e(k) + I(k))``, ``I(k+1) = I(k) + ki Ts e(k)`` (forward Euler),
+    with conditional integration as anti-windup: the integrator is frozen while the
+    unsaturated command is beyond a limit and the error would drive it further out.
+
+    Parameters
+    ----------
+    kp : float
+        Proportional gain, V/V. Default :data:`mpc.defaults.PI_KP` (symmetric optimum on
+        the paper's hub, see the module docstring).
+    ki : float
+        Integral gain, V/(V s). Default :data:`mpc.defaults.PI_KI`.
+    Ts : float
+        Sample time, s (G5: 0.01).
+    u_min, u_max : float
+        Limits of the controlled input, V (G8: -50, 50 for v_m).
+    nu, ny : int
+        Numbers of inputs and outputs of the plant (2, 2).
+    output_index, input_index : int
+        The controlled output (0, v_theta) and input (0, v_m).
+
+    Raises
+    ------
+    MPCError
+        Naming the argument for negative or NaN gains, u_min > u_max, bad indices.
+    """
+
+    def __init__(
+        self,
+        kp: float = defaults.PI_KP,
+        ki: float = defaults.PI_KI,
+        Ts: float = 0.01,
+        *,
+        u_min: float = defaults.U_MIN[0],
+        u_max: float = defaults.U_MAX[0],
+        nu: int = 2,
+        ny: int = 2,
+        output_index: int = 0,
+        input_index: int = 0,
+    ) -> None:
+        for name, value in (("kp", kp), ("ki", ki)):
+            if not isinstance(value, int | float | np.floating) or not math.isfinite(value):
+                raise MPCError(f"{name}: expected a finite float >= 0, got {value!r}")
+            if value < 0.0:
+                raise MPCError(f"{name}: expected a finite float >= 0, got {value!r}")
+        self.kp = float(kp)
+        self.ki = float(ki)
+        self.Ts = as_positive_float("Ts", Ts)
+        if not (float(u_min) <= float(u_max)) or math.isnan(float(u_min)):
+            raise MPCError(f"u_min: must be <= u_max, got u_min={u_min}, u_max={u_max}")
+        self.u_min, self.u_max = float(u_min), float(u_max)
+        self.nu = as_positive_int("nu", nu)
+        self.ny = as_positive_int("ny", ny)
+        if not 0 <= output_index < self.ny:
+            raise MPCError(f"output_index: must be in [0, {self.ny}), got {output_index}")
+        if not 0 <= input_index < self.nu:
+            raise MPCError(f"input_index: must be in [0, {self.nu}), got {input_index}")
+        self.output_index, self.input_index = int(output_index), int(input_index)
+        self._last: PIStep | None = None
+        self.reset()
+
+    @classmethod
+    def symmetric_optimum(
+        cls, rig: object, Ts: float = 0.01, a: float = defaults.PI_SO_RATIO, **kwargs: object
+    ) -> PIController:
+        """PI tuned by the symmetric optimum on ``rig``'s rigid-beam hub dynamics."""
+        kp, ki = symmetric_optimum(*hub_dynamics(rig), a=a)
+        return cls(kp, ki, Ts, **kwargs)  # type: ignore[arg-type]
+
+    def reset(self, u0: ArrayLike | None = None) -> None:
+        """Restart; the integrator starts at the controlled entry of ``u0`` (V, default 0)."""
+        self._integral = 0.0
+        if u0 is not None:
+            u = np.asarray(u0, dtype=float)
+            if u.shape != (self.nu,) or not np.all(np.isfinite(u)):
+                raise MPCError(f"u0: expected {self.nu} finite values in V, got {np.shape(u0)}")
+            self._integral = float(np.clip(u[self.input_index], self.u_min, self.u_max))
+        self._last = None
+
+    def step(self, y_measured: ArrayLike, reference: ArrayLike) -> FloatArray:
+        """One PI step.
+
+        Parameters
+        ----------
+        y_measured : array_like, shape (ny,)
+            Measured outputs, V.
+        reference : array_like, shape (ny,) or (p, ny)
+            Set point (a preview's first row r(k+1) is used), V.
+
+        Returns
+        -------
+        ndarray, shape (nu,)
+            Input, V; only ``input_index`` is non-zero.
+        """
+        y = np.asarray(y_measured, dtype=float)
+        if y.shape != (self.ny,) or not np.all(np.isfinite(y)):
+            raise MPCError(f"y_measured: expected {self.ny} finite values, got {y.tolist()}")
+        r = np.asarray(reference, dtype=float)
+        if r.ndim == 2 and r.shape[1] == self.ny and r.shape[0] >= 1:
+            r = r[0]
+        if r.shape != (self.ny,) or not np.all(np.isfinite(r)):
+            raise MPCError(f"reference: expected shape ({self.ny},) finite, got {r.shape}")
+        e = float(r[self.output_index] - y[self.output_index])
+        v = self.kp * e + self._integral
+        uc = min(max(v, self.u_min), self.u_max)
+        saturated = uc != v
+        # conditional integration (anti-windup): no integration that deepens saturation
+        if not (saturated and (v - uc) * e > 0.0):
+            self._integral += self.ki * self.Ts * e
+        u = np.zeros(self.nu)
+        u[self.input_index] = uc
+        self._last = PIStep(frozen(u.copy()), e, self._integral, saturated)
+        return u
+
+    @property
+    def last(self) -> PIStep | None:
+        """Record of the last step, or None after reset."""
+        return self._last
