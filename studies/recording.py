@@ -43,9 +43,9 @@ plant's whole record ``(t, y(t))``, so scrubbing shows each prediction against w
 plant then did.
 
 Because Rerun's 2-D views draw y downwards, ``/beam`` and ``/prediction/*`` carry a static
-``Transform3D`` (a 180 degree rotation about x, and for the predictions a positive scale of
-y to a readable aspect ratio) so they display y up; the logged values themselves are
-unchanged. Run colours follow the controller (MPC blue, PI orange, open loop green),
+``Transform3D`` that mirrors y (scale ``[1, -1, 1]``; for the predictions ``[1, -k, 1]``
+with k > 0 giving a readable aspect ratio) so they display y up; the logged values
+themselves are unchanged. Run colours follow the controller (MPC blue, PI orange, open loop green),
 lighter for the reduced plant than for the FEM truth.
 """
 
@@ -119,7 +119,6 @@ _HUB_COLOUR = (170, 170, 170)
 _RIGID_COLOUR = (110, 110, 110)
 _ACTUATOR_COLOUR = (214, 39, 40)
 _SENSOR_COLOUR = (255, 215, 0)
-_FLIP_Y = rr.RotationAxisAngle(axis=[1.0, 0.0, 0.0], degrees=180.0)
 #: Displayed height / width of a prediction view's data box (Rerun's 2-D views keep 1:1).
 _PREDICTION_ASPECT = 0.5
 #: Points a patch is drawn with along the deformed centre line.
@@ -655,7 +654,7 @@ def _hub_circle(rig: RigSpec) -> np.ndarray:
 def _log_beams(
     rec: rr.RecordingStream, runs: Mapping[str, Trajectory], rig: RigSpec, scale: float
 ) -> None:
-    rec.log("/beam", rr.Transform3D(rotation=_FLIP_Y), static=True)
+    rec.log("/beam", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
     rec.log(
         "/beam/hub",
         rr.LineStrips2D([_hub_circle(rig)], colors=[_HUB_COLOUR], labels=["hub"]),
@@ -773,7 +772,7 @@ def _log_predictions(rec: rr.RecordingStream, runs: Mapping[str, Trajectory], ri
     for channel in _prediction_channels(runs):
         root = f"/prediction/{channel.name}"
         box = _prediction_box(runs, rig, channel)
-        rec.log(root, rr.Transform3D(rotation=_FLIP_Y, scale=[1.0, box.y_scale, 1.0]), static=True)
+        rec.log(root, rr.Transform3D(scale=[1.0, -box.y_scale, 1.0]), static=True)
         for index, (name, traj) in enumerate(runs.items()):
             if not _has_predictions(traj):
                 continue

@@ -301,9 +301,9 @@ def test_deflection_scale_magnifies_only_the_beam_view(tmp_path, runs, rig):
 def test_hub_and_display_transform_are_static(dataset):
     hub = _static(dataset, "/beam/hub", "LineStrips2D:strips")
     assert len(hub) == 1 and len(hub[0]) > 10
-    rot = _static(dataset, "/beam", "Transform3D:rotation_axis_angle")[0]
-    assert rot["axis"] == [1.0, 0.0, 0.0]
-    assert rot["angle"] == pytest.approx(np.pi)
+    assert _static(dataset, "/beam", "Transform3D:scale") == [[1.0, -1.0, 1.0]]
+    scale = _static(dataset, "/prediction/theta", "Transform3D:scale")[0]
+    assert scale[0] == 1.0 and scale[1] < 0.0 and scale[2] == 1.0
 
 
 @pytest.mark.parametrize("curvature", [0.0, 1.5])
