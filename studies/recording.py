@@ -25,6 +25,8 @@ entity                                        unit        logged at
 ``/prediction/theta/<run>/actual``            (s, deg)    static (the whole run)
 ``/prediction/v_oc/<run>/predicted``          (s, V)      ``sample_time``
 ``/prediction/v_oc/<run>/actual``             (s, V)      static (the whole run)
+``/prediction_ahead/theta/<run>/j<j>``        deg         ``sample_time + j Ts``, j = 1, p
+``/prediction_ahead/v_oc/<run>/j<j>``         V           ``sample_time + j Ts``, j = 1, p
 ``/events/<run>``                             text        last ``time`` (runs that failed)
 ============================================  ==========  ===================================
 
@@ -40,7 +42,8 @@ A prediction view plots value against time: at each ``sample_time`` t_k the ``pr
 strip holds the MPC's points ``(t_k + j Ts, yhat_j)``, j = 1..p (theta from
 ``v_theta / hub.encoder_gain``), drawn thick over the thin static ``actual`` strip, the
 plant's whole record ``(t, y(t))``, so scrubbing shows each prediction against what the
-plant then did.
+plant then did. For numbers, ``/prediction_ahead`` holds the predictions 1 and p steps
+ahead as time series at the instants they predict, plotted with the plant's output.
 
 Because Rerun's 2-D views draw y downwards, ``/beam`` and ``/prediction/*`` carry a static
 ``Transform3D`` that mirrors y (scale ``[1, -1, 1]``; for the predictions ``[1, -k, 1]``
@@ -209,6 +212,7 @@ def write_recording(
         _log_qp_times(rec, runs)
         _log_beams(rec, runs, rig, float(deflection_scale))
         _log_predictions(rec, runs, rig)
+        _log_ahead(rec, runs, rig)
         _log_errors(rec, runs)
         rec.flush()
     finally:
@@ -245,7 +249,7 @@ def recording_blueprint(
     title = "Beam (m, world frame)"
     if deflection_scale != 1.0:
         title = f"Beam (m, world frame; deformation x{deflection_scale:g})"
-    spatial: list[rrb.View] = [
+    spatial: list[rrb.View | rrb.Container] = [
         rrb.Spatial2DView(
             origin="/",
             contents="/beam/**",
@@ -255,14 +259,22 @@ def recording_blueprint(
     ]
     for channel in _prediction_channels(runs):
         box = _prediction_box(runs, rig, channel)
-        spatial.append(
-            rrb.Spatial2DView(
-                origin="/",
-                contents=f"/prediction/{channel.name}/**",
-                name=f"MPC prediction vs plant: {channel.name} ({channel.unit}) over t (s)",
-                visual_bounds=box.bounds(),
-            )
+        predicted = [name for name, traj in runs.items() if _has_predictions(traj)]
+        fan = rrb.Spatial2DView(
+            origin="/",
+            contents=f"/prediction/{channel.name}/**",
+            name=f"MPC prediction vs plant: {channel.name} ({channel.unit}) over t (s)",
+            visual_bounds=box.bounds(),
         )
+        ahead = rrb.TimeSeriesView(
+            origin="/",
+            contents=[
+                *(f"/{channel.signal}/{name}" for name in predicted),
+                f"/prediction_ahead/{channel.name}/**",
+            ],
+            name=f"{channel.name}: plant and MPC prediction 1 and p steps ahead ({channel.unit})",
+        )
+        spatial.append(rrb.Horizontal(fan, ahead))
     shares = [2.0] + [1.0] * (len(spatial) - 1)
     layout = rrb.Horizontal(
         rrb.Vertical(*spatial, row_shares=shares),
@@ -793,6 +805,45 @@ def _log_predictions(rec: rr.RecordingStream, runs: Mapping[str, Trajectory], ri
                 ),
                 static=True,
             )
+
+
+def ahead_steps(p: int) -> tuple[int, ...]:
+    """Horizon steps j logged as "predicted j steps ahead" series: 1 and p."""
+    return (1, p) if p > 1 else (1,)
+
+
+def _ahead_colour(colour: tuple[int, int, int], j: int) -> tuple[int, int, int]:
+    """One step ahead: the run's colour darkened; the horizon's end: its channels rotated."""
+    r, g, b = colour
+    if j == 1:
+        return (round(0.6 * r), round(0.6 * g), round(0.6 * b))
+    return (b, r, g)
+
+
+def _log_ahead(rec: rr.RecordingStream, runs: Mapping[str, Trajectory], rig: RigSpec) -> None:
+    """Each horizon step j of :func:`ahead_steps` as a time series at t_k + j Ts."""
+    for channel in _prediction_channels(runs):
+        for index, (name, traj) in enumerate(runs.items()):
+            if not _has_predictions(traj) or np.shape(traj.predicted_outputs)[2] <= channel.column:
+                continue
+            values = predicted_values(traj, rig, channel.column)
+            for j in ahead_steps(values.shape[1]):
+                entity = f"/prediction_ahead/{channel.name}/{name}/j{j}"
+                rec.send_columns(
+                    entity,
+                    indexes=[_sim_time(np.asarray(traj.sample_time) + j * traj.Ts)],
+                    columns=rr.Scalars.columns(scalars=values[:, j - 1]),
+                )
+                label = f"{name} predicted {j} step{'s' if j > 1 else ''} ({j * traj.Ts:g} s) ahead"
+                rec.log(
+                    entity,
+                    rr.SeriesLines(
+                        colors=[_ahead_colour(run_colour(name, index), j)],
+                        widths=[1.0],
+                        names=[f"{label} ({channel.unit})"],
+                    ),
+                    static=True,
+                )
 
 
 @dataclass(frozen=True)

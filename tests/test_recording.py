@@ -359,6 +359,20 @@ def test_predicted_v_oc_strips(dataset, runs):
     np.testing.assert_allclose(np.stack(strips)[..., 1], traj.predicted_outputs[:, :, 1], **F32)
 
 
+@pytest.mark.parametrize("j", [1, HORIZON])
+def test_predictions_j_steps_ahead_as_series(dataset, runs, rig, j):
+    """The value predicted at t_k for t_k + j Ts, logged at t_k + j Ts."""
+    traj = runs["fem/mpc"]
+    t, theta = _scalars(dataset, f"/prediction_ahead/theta/fem/mpc/j{j}")
+    np.testing.assert_array_equal(t, _ns(traj.sample_time + j * TS))
+    expected = np.degrees(traj.predicted_outputs[:, j - 1, 0] / rig.hub.encoder_gain)
+    np.testing.assert_allclose(theta, expected, rtol=1e-12)
+    _, v_oc = _scalars(dataset, f"/prediction_ahead/v_oc/fem/mpc/j{j}")
+    np.testing.assert_allclose(v_oc, traj.predicted_outputs[:, j - 1, 1], rtol=1e-12)
+    names = _static(dataset, f"/prediction_ahead/theta/fem/mpc/j{j}", "SeriesLines:names")
+    assert names == [f"fem/mpc predicted {j} step{'s' if j > 1 else ''} ({j * TS:g} s) ahead (deg)"]
+
+
 @pytest.mark.parametrize(("channel", "to_display"), [("theta", np.degrees), ("v_oc", None)])
 def test_actual_strip_is_the_whole_plant_record(dataset, runs, channel, to_display):
     """The static 'actual' strip is (time, y(time)) of the whole run, what the plant did."""
@@ -409,6 +423,10 @@ def test_blueprint_lays_out_every_view(runs, rig):
     assert any(n.startswith("Beam") for n in names)
     assert sum(n.startswith("MPC prediction") for n in names) == 2
     assert "/events" in origins, "a run stopped early: its error is shown"
+    ahead = [v for v in views if "1 and p steps ahead" in str(v.name)]
+    assert len(ahead) == 2
+    contents = str(ahead[0].contents)
+    assert "/theta/fem/mpc" in contents and "/prediction_ahead/theta/**" in contents
     kinds = {type(v).__name__ for v in views}
     assert kinds == {"TimeSeriesView", "Spatial2DView", "TextLogView"}
 
