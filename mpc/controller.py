@@ -237,6 +237,7 @@ class LinearMPC:
         self._in_lo0 = q.in_lo0
         self._in_hi0 = q.in_hi0
         self._use_ws = False
+        self._rate = self.problem.has_rate_bounds
         self._status = proxqp.PROXQP_NOT_RUN
         self._solved = False
         self._iter = 0
@@ -368,7 +369,9 @@ class LinearMPC:
         if status == _SOLVED and isfinite(x.dot(x)):
             z[:] = x
             u = z[:nu] * self._su
-            # ProxSuite meets the box to eps_abs only; clip so u is exactly within bounds
+            # ProxSuite meets the bounds to eps_abs only; clip so u is exactly within them
+            if self._rate:
+                np.clip(u, self._u_km1 + self._du_min, self._u_km1 + self._du_max, out=u)
             np.minimum(u, self._u_max, out=u)
             np.maximum(u, self._u_min, out=u)
             if self._n_in:
