@@ -398,7 +398,8 @@ class FemPlant:
         ok = self._solver.SolveSteps(self._sys.mbs, self._settings)
         self._steps_taken += n_steps
         if not ok or abs(it.currentTime - t_end) > 1e-9 * max(1.0, t_end):
-            reason = self._solver.GetErrorString().strip() or self._describe_failure()
+            exudyn_reason = self._solver.GetErrorString().strip()
+            reason = "; ".join(r for r in (exudyn_reason, self._describe_failure()) if r)
             self._failure = PlantError(it.currentTime, reason, self.time)
             raise self._failure
 
@@ -416,7 +417,7 @@ class FemPlant:
             parts.append(f"linear solver failed (row {conv.linearSolverCausingRow})")
         if conv.massMatrixNotInvertible:
             parts.append("mass matrix not invertible")
-        return "; ".join(parts) or "solver stopped before the end of the step"
+        return "; ".join(parts)
 
     # ------------------------------------------------------------------ state access
     def _tip_idx(self) -> list[list[int]]:

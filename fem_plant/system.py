@@ -301,8 +301,9 @@ def simulation_settings(
     ss = exu.SimulationSettings()
     ss.solution.file.write = False
     ss.solution.sensors.active = False
-    ss.displayStatistics = False
-    ss.displayComputationTime = False
+    ss.show.statistics = False
+    ss.show.computationTime = False
+    ss.show.globalTimers = False
     ti = ss.timeIntegration
     ti.verboseMode = 0
     ti.startTime = 0.0

@@ -1,0 +1,412 @@
+"""Validation of the Exudyn ANCF truth plant against references that do not share its model.
+
+Each test names its reference and why its tolerance is what it is. The whole file runs in
+a few seconds on two cores: plants are shared through module fixtures and the dynamic
+checks are short.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import curve_fit
+
+pytest.importorskip("exudyn")
+
+from fem_plant.plant import FemPlant, PlantError
+from reduced_model import AssumedModesModel, LinearPlant
+from reduced_model.modes import clamped_free_roots
+from studies.plant import SIGNAL_UNITS, Plant
+
+# Table I of the paper (clamped-free omega_i, rad/s; E5: about 0.015 % below (15)).
+TABLE_I = np.array([9.7474, 61.0838, 171.0406, 335.1738])
+
+
+def closed_form_clamped(rig, n: int = 4) -> np.ndarray:
+    """(15): omega_i = sqrt(EI / rho A) * (lambda_i L / L)^2 with lambda_i L from (14)."""
+    beam = rig.beam
+    c = math.sqrt(beam.bending_stiffness / beam.mass_per_length)
+    return c * (np.asarray(clamped_free_roots(n)) / beam.length) ** 2
+
+
+@pytest.fixture(scope="module")
+def plant(paper_rig) -> FemPlant:
+    """The default plant of the paper's rig (16 elements, motor drive)."""
+    return FemPlant(paper_rig)
+
+
+@pytest.fixture(scope="module")
+def clamped_plant(paper_rig) -> FemPlant:
+    """The paper's rig with the hub held at 0 (Table I's boundary condition, E5)."""
+    return FemPlant(paper_rig, drive="prescribed")
+
+
+# ---------------------------------------------------------------------------------------
+# Frequencies
+# ---------------------------------------------------------------------------------------
+def test_clamped_frequencies_match_closed_form_at_default_mesh(plant, paper_rig):
+    # Reference: (15) with the roots of (14). Tolerance 0.1 % (the issue's); the 16-element
+    # mesh gives 2e-5 % .. 0.021 % (docs/fem_plant.md), so this is not loose by accident.
+    omega = plant.natural_frequencies(hub="clamped", n=4)
+    np.testing.assert_allclose(omega, closed_form_clamped(paper_rig), rtol=1e-3)
+    # Table I's printed values sit 0.015 % below (15) (E5): still within 0.1 %.
+    np.testing.assert_allclose(omega, TABLE_I, rtol=1e-3)
+
+
+def test_clamped_frequency_error_falls_as_elements_double(paper_rig):
+    # Reference: (15). Cubic Hermite elements converge like h^4: each doubling must cut
+    # every one of the first four errors (by at least 4x, far less than the h^4 rate).
+    exact = closed_form_clamped(paper_rig)
+    errors = []
+    for n in (4, 8, 16, 32):
+        omega = FemPlant(paper_rig, n_elements=n).natural_frequencies("clamped", 4)
+        errors.append(np.abs(omega / exact - 1.0))
+    errors = np.array(errors)
+    assert np.all(errors[1:] < errors[:-1] / 4.0), errors
+
+
+def test_free_hub_frequencies_match_reduced_model(plant, paper_rig):
+    # Reference: the assumed-modes model, N = 8, exact coupling (E1), an independent
+    # discretization (global modes vs local elements). Tolerance 0.2 % (the issue's);
+    # measured agreement is 0.02 % or better.
+    model = AssumedModesModel(paper_rig, n_modes=8, coupling="exact")
+    np.testing.assert_allclose(
+        plant.natural_frequencies(hub="free", n=4),
+        model.natural_frequencies(hub="free")[:4],
+        rtol=2e-3,
+    )
+    # E1: the free-hub first mode is 11.575 rad/s, not the printed coupling's ~14.45.
+    assert plant.natural_frequencies("free", 1)[0] == pytest.approx(11.575, rel=1e-4)
+    printed = AssumedModesModel(paper_rig, n_modes=8, coupling="paper")
+    assert printed.natural_frequencies("free")[0] > 1.2 * plant.natural_frequencies("free", 1)[0]
+
+
+def test_tip_mass_frequencies_match_reduced_model(paper_rig):
+    # Reference: assumed modes N = 8 with the tip mass in M. Tolerance 0.5 % (the issue's):
+    # clamped-free modes represent the tip mass only approximately, so the reduced model
+    # converges from above (measured gap 0.0003 % .. 0.10 % for modes 1..4).
+    rig = paper_rig.replace(tip_mass=0.1 * paper_rig.beam.mass)
+    fem = FemPlant(rig)
+    model = AssumedModesModel(rig, n_modes=8)
+    for hub in ("clamped", "free"):
+        np.testing.assert_allclose(
+            fem.natural_frequencies(hub, 4), model.natural_frequencies(hub)[:4], rtol=5e-3
+        )
+    # The tip mass must actually be there: it lowers the first clamped mode by ~16 %.
+    assert fem.natural_frequencies("clamped", 1)[0] < 0.9 * closed_form_clamped(rig, 1)[0]
+
+
+# ---------------------------------------------------------------------------------------
+# Statics
+# ---------------------------------------------------------------------------------------
+def test_static_tip_load_matches_cantilever_formula(clamped_plant, paper_rig):
+    # Reference: P L^3 / (3 EI). Tolerance 0.5 % (the issue's); 0.01 N gives 2.4 mm, where
+    # the geometric nonlinearity is ~5e-6 relative (measured), so the check is linear.
+    force = 0.01
+    clamped_plant.reset(tip_force=force)
+    expected = force * paper_rig.beam.length**3 / (3.0 * paper_rig.beam.bending_stiffness)
+    assert clamped_plant.signals["tip_deflection"] == pytest.approx(expected, rel=5e-3)
+    assert clamped_plant.time == 0.0
+
+
+def test_constant_piezo_voltage_bends_the_clamped_beam_as_the_moment_pair(clamped_plant, paper_rig):
+    # References: the closed form of the G3 moment pair on a cantilever (uniform curvature
+    # kappa = -face_sign c_a v_p / EI over the patch, MODELING R: -7.44 mm at 200 V), the
+    # reduced model's static response (N = 8), and the G4 sensor closed form. Tolerance
+    # 1 % (the issue's). The voltage is ramped over three first-mode periods (which leaves
+    # almost no vibration) and the last period is averaged.
+    rig, act, sen = paper_rig, paper_rig.actuator, paper_rig.sensor
+    v_p, dt = 200.0, 0.01
+    period = 2 * math.pi / clamped_plant.omega_1
+    n_ramp, n_hold = round(3 * period / dt), round(period / dt)
+    clamped_plant.reset()
+    tip, voc = [], []
+    for k in range(n_ramp + n_hold):
+        clamped_plant.step([0.0, v_p * min(1.0, (k + 1) / n_ramp)], dt)
+        if k >= n_ramp:
+            tip.append(clamped_plant.signals["tip_deflection"])
+            voc.append(clamped_plant.signals["v_oc"])
+    kappa = -act.face_sign * rig.actuator_moment_per_volt * v_p / rig.beam.bending_stiffness
+    length = rig.beam.length
+    tip_cf = kappa * (act.length**2 / 2 + act.length * (length - act.end))
+
+    def slope(x: float) -> float:
+        return kappa * (min(max(x, act.start), act.end) - act.start)
+
+    voc_cf = -sen.face_sign * rig.sensor_volts_per_radian * (slope(sen.end) - slope(sen.start))
+    assert tip_cf == pytest.approx(-7.44e-3, abs=0.01e-3)  # MODELING R
+    assert np.mean(tip) == pytest.approx(tip_cf, rel=1e-2)
+    assert np.mean(voc) == pytest.approx(voc_cf, rel=1e-2)
+    model = AssumedModesModel(rig, n_modes=8)
+    assert np.mean(tip) == pytest.approx(model.modes.tip() @ model.static_deflection(v_p), rel=1e-2)
+
+
+# ---------------------------------------------------------------------------------------
+# Dynamics
+# ---------------------------------------------------------------------------------------
+def test_rigid_limit_turns_like_one_rigid_body(paper_rig):
+    # Reference: J omega' + B_m omega = k_u v_m with J = J_h + rho A L^3 / 3 (first-order
+    # closed form). Tolerance 0.5 % of the final rate (the issue's). E is raised 1e4 times
+    # (first clamped mode ~975 rad/s) so the flexible transient is below 0.2 % (measured).
+    rig = paper_rig.replace(beam={"youngs_modulus": 1e4 * paper_rig.beam.youngs_modulus})
+    stiff = FemPlant(rig)
+    inertia = rig.hub.inertia + rig.beam.mass_per_length * rig.beam.length**3 / 3.0
+    assert inertia == pytest.approx(rig.rigid_inertia)
+    v_m, b_m, k_u = 10.0, rig.hub.friction, rig.hub.torque_constant
+    rates, exact = [], []
+    for _ in range(150):
+        stiff.step([v_m, 0.0], 0.01)
+        rates.append(stiff.signals["theta_rate"])
+        exact.append(k_u * v_m / b_m * (1.0 - math.exp(-b_m * stiff.time / inertia)))
+    rates, exact = np.array(rates), np.array(exact)
+    assert np.max(np.abs(rates - exact)) < 5e-3 * exact[-1]
+
+
+def _peaks(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Times and magnitudes of the extrema of |x|, refined by a parabola through 3 samples."""
+    out = []
+    a = np.abs(x)
+    for i in range(1, len(x) - 1):
+        if a[i] >= a[i - 1] and a[i] > a[i + 1]:
+            y0, y1, y2 = a[i - 1], a[i], a[i + 1]
+            d = 0.5 * (y0 - y2) / (y0 - 2 * y1 + y2)
+            out.append((t[i] + d * (t[1] - t[0]), y1 - 0.25 * (y0 - y2) * d))
+    return np.array(out)
+
+
+def test_free_decay_gives_the_rigs_damping_ratio(clamped_plant, paper_rig):
+    # Reference: the rig's zeta_1 (G7 calibration) measured by the logarithmic decrement of
+    # the tip after a pluck, hub clamped. Tolerance 5 % relative (the issue's); measured
+    # 0.05 %. Peaks before 1 s are skipped so that mode 2 (zeta_2 = 0.063) has died out.
+    clamped_plant.reset(tip_force=0.05)
+    dt = 0.002
+    t, x = [], []
+    for _ in range(2000):
+        clamped_plant.step([0.0, 0.0], dt)
+        t.append(clamped_plant.time)
+        x.append(clamped_plant.signals["tip_deflection"])
+    peaks = _peaks(np.array(t), np.array(x))
+    peaks = peaks[peaks[:, 0] > 1.0]
+    assert len(peaks) >= 8  # half periods, about 4 periods
+    half_decrement = -np.polyfit(np.arange(len(peaks)), np.log(peaks[:, 1]), 1)[0]
+    delta = 2.0 * half_decrement
+    zeta = delta / math.sqrt(4 * math.pi**2 + delta**2)
+    assert zeta == pytest.approx(paper_rig.damping_ratio, rel=0.05)
+    # And the decaying oscillation is the first clamped mode.
+    period = 2.0 * np.mean(np.diff(peaks[:, 0]))
+    assert 2 * math.pi / period == pytest.approx(clamped_plant.omega_1, rel=2e-3)
+
+
+def test_small_motor_step_matches_four_mode_reduced_model(plant, paper_rig):
+    # Reference: the 4-mode reduced model (the paper's process model) with the FEM's
+    # stiffness-proportional damping (G7), exact ZOH. A 1 V step keeps the motion small
+    # (theta < 0.1 rad in 2 s), where the FEM's geometric nonlinearity is negligible.
+    # Tolerances: hub angle 1 % (the issue's; measured 0.007 %); tip deflection RMS error
+    # 0.5 % of the RMS tip deflection (measured 0.14 %, from modal truncation and the
+    # integrator); sensor voltage the same bound (measured 0.14 %).
+    reduced = LinearPlant(AssumedModesModel(paper_rig, n_modes=4, damping="stiffness"))
+    plant.reset()
+    rows = []
+    for _ in range(200):
+        plant.step([1.0, 0.0], 0.01)
+        reduced.step([1.0, 0.0], 0.01)
+        rows.append(
+            [plant.signals[k] for k in ("theta", "tip_deflection", "v_oc")]
+            + [reduced.signals[k] for k in ("theta", "tip_deflection", "v_oc")]
+        )
+    r = np.array(rows)
+
+    def rms(a: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(a**2)))
+
+    assert np.max(np.abs(r[:, 0] - r[:, 3])) < 1e-2 * np.max(np.abs(r[:, 3]))
+    assert rms(r[:, 1] - r[:, 4]) < 5e-3 * rms(r[:, 4])
+    assert rms(r[:, 2] - r[:, 5]) < 5e-3 * rms(r[:, 5])
+    assert np.max(np.abs(r[:, 1])) > 1e-3  # the beam did deflect (3.9 mm)
+
+
+def test_actuator_exerts_no_net_moment_on_the_hub(paper_rig):
+    # Reference: conservation of angular momentum. With B_m = 0, no motor voltage and the
+    # G3 moment pair as the only load, hub + beam must keep H = 0 while the hub does turn
+    # in reaction to the beam's vibration. Tolerance 1e-4 of J_h max|theta'| (measured
+    # 4e-6, the Newton tolerance); a single unpaired moment would give H ~ 7.6e-3 after 0.1
+    # s, 2 orders of magnitude above the hub's own momentum scale.
+    rig = paper_rig.replace(hub={"friction": 0.0})
+    free = FemPlant(rig)
+    momentum, rates = [], []
+    for k in range(100):
+        v_p = 200.0 if (k // 10) % 2 == 0 else -200.0
+        free.step([0.0, v_p], 0.01)
+        momentum.append(free.angular_momentum())
+        rates.append(free.signals["theta_rate"])
+    scale = rig.hub.inertia * np.max(np.abs(rates))
+    assert scale > 1e-3  # the hub moved
+    assert np.max(np.abs(momentum)) < 1e-4 * scale
+
+
+def test_spinning_beam_frequency_shows_centrifugal_stiffening(paper_rig):
+    # Reference: Southwell's rotating-beam result, first mode, zero hub radius, in the
+    # plane of rotation: omega^2 = omega_0^2 + (K_1 - 1) Omega^2 with K_1 = 1.1933 (flapwise
+    # coefficient of a uniform cantilever; in-plane the centrifugal softening -Omega^2
+    # offsets part of it, MODELING N). Kinematic drive at Omega = 3 rad/s, pluck, damped
+    # sinusoid fitted to the hub-frame tip deflection. The predicted shift is +0.91 %; the
+    # tolerance 0.2 % is a fifth of it (measured -0.07 %), so a plant without the
+    # stiffening fails. This exercises drive="prescribed" with a callable angle.
+    omega_hub = 3.0
+    spun = FemPlant(
+        paper_rig,
+        drive="prescribed",
+        hub_angle=lambda t: omega_hub * t,
+        hub_rate=lambda t: omega_hub,
+    )
+    spun.reset(tip_force=0.02)
+    t, x, theta = [], [], []
+    for _ in range(1500):
+        spun.step([0.0, 0.0], 0.002)
+        t.append(spun.time)
+        x.append(spun.signals["tip_deflection"])
+        theta.append(spun.signals["theta"])
+    t, x = np.array(t), np.array(x)
+    np.testing.assert_allclose(theta, omega_hub * t, rtol=1e-9)  # the drive is imposed
+    keep = t > 0.5
+
+    def decay(tt, a, s, w, ph, c):
+        return a * np.exp(-s * tt) * np.cos(w * tt + ph) + c
+
+    p0 = [x[0], 0.1, spun.omega_1, 0.0, 0.0]
+    (_, _, omega, _, _), _ = curve_fit(decay, t[keep], x[keep], p0=p0)
+    omega_0 = closed_form_clamped(paper_rig, 1)[0]
+    southwell = math.sqrt(omega_0**2 + (1.1933 - 1.0) * omega_hub**2)
+    assert southwell / omega_0 - 1.0 > 9e-3
+    assert omega == pytest.approx(southwell, rel=2e-3)
+
+
+# ---------------------------------------------------------------------------------------
+# Interface
+# ---------------------------------------------------------------------------------------
+def test_implements_the_plant_protocol(plant, paper_rig):
+    assert isinstance(plant, Plant)
+    plant.reset()
+    assert plant.time == 0.0 and plant.clip_count == 0 and plant.clipped is False
+    assert set(SIGNAL_UNITS) <= set(plant.signals)
+    assert all(v == 0.0 for k, v in plant.signals.items() if k != "tip_x")
+    y = plant.step(np.array([5.0, 50.0]), 0.01)
+    assert y.shape == (2,)
+    assert y[0] == plant.signals["v_theta"] == paper_rig.hub.encoder_gain * plant.signals["theta"]
+    assert y[1] == plant.signals["v_oc"]
+    assert plant.signals["v_m"] == 5.0 and plant.signals["v_p"] == 50.0
+    assert plant.time == pytest.approx(0.01)
+    shape = plant.beam_shape()
+    assert shape.shape == (16 * 8 + 1, 2)
+    np.testing.assert_allclose(shape[0], [0.0, 0.0], atol=1e-12)  # root on the hub axis
+    np.testing.assert_allclose(shape[-1], plant.node_positions()[-1])
+    # tip_deflection is the tip's coordinate normal to the hub frame's x axis.
+    th = plant.signals["theta"]
+    assert plant.signals["tip_deflection"] == pytest.approx(
+        -math.sin(th) * shape[-1, 0] + math.cos(th) * shape[-1, 1]
+    )
+
+
+def test_stepping_reproduces_one_long_step(plant, paper_rig):
+    # The step loop only advances Exudyn: ten 10 ms calls with a held input take the same
+    # integrator steps as one 100 ms call. They agree to the Newton tolerance (modified
+    # Newton may refresh its Jacobian at a call boundary; measured 2.4e-8 relative).
+    plant.reset()
+    for _ in range(10):
+        plant.step([20.0, 100.0], 0.01)
+    stepped = dict(plant.signals)
+    plant.reset()
+    plant.step([20.0, 100.0], 0.1)
+    for key in ("theta", "theta_rate", "tip_deflection", "v_oc"):
+        assert plant.signals[key] == pytest.approx(stepped[key], rel=1e-6, abs=1e-12)
+    assert plant.time == pytest.approx(0.1)
+
+
+def test_inputs_beyond_the_amplifier_limits_are_clipped(plant, paper_rig):
+    plant.reset()
+    plant.step([100.0, -500.0], 0.01)  # G8: -50..50 V, -200..200 V
+    assert plant.clipped is True and plant.clip_count == 1
+    assert plant.signals["v_m"] == 50.0 and plant.signals["v_p"] == -200.0
+    plant.step([10.0, 0.0], 0.01)
+    assert plant.clipped is False and plant.clip_count == 1
+    plant.reset()
+    assert plant.clip_count == 0
+
+
+def test_prescribed_drive_ignores_the_motor(clamped_plant):
+    clamped_plant.reset()
+    clamped_plant.step([50.0, 0.0], 0.01)
+    assert clamped_plant.signals["theta"] == pytest.approx(0.0, abs=1e-12)
+    assert clamped_plant.signals["v_m"] == 0.0
+    assert clamped_plant.signals["tip_deflection"] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"n_elements": 0}, "n_elements must be >= 1"),
+        ({"n_elements": 3}, "n_elements must be >= 4"),
+        ({"n_elements": 8.0}, "n_elements must be an integer"),
+        ({"n_elements": True}, "n_elements must be an integer"),
+        ({"step_size": 0.0}, "step_size must be positive"),
+        ({"step_size": float("nan")}, "step_size must be positive"),
+        ({"drive": "servo"}, "drive must be one of"),
+        ({"hub_angle": 0.1}, "only used with drive='prescribed'"),
+        ({"drive": "prescribed", "hub_angle": "fast"}, "hub_angle must be callable"),
+        ({"newton_tolerance": -1.0}, "newton_tolerance must be positive"),
+        ({"spectral_radius": 1.5}, "spectral_radius must be in"),
+        ({"jump_substeps": 0}, "jump_substeps must be an integer >= 1"),
+    ],
+)
+def test_bad_construction_arguments_raise_value_error(paper_rig, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        FemPlant(paper_rig, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("u", "dt", "match"),
+    [
+        ([1.0, 0.0], 0.0, "dt must be positive"),
+        ([1.0, 0.0], -0.01, "dt must be positive"),
+        ([1.0, 0.0], float("inf"), "dt must be positive"),
+        ([1.0, 0.0], float("nan"), "dt must be positive"),
+        ([1.0, 0.0, 0.0], 0.01, r"shape \(2,\)"),
+        ([[1.0, 0.0]], 0.01, r"shape \(2,\)"),
+        ([float("nan"), 0.0], 0.01, "finite"),
+        ([0.0, float("inf")], 0.01, "finite"),
+    ],
+)
+def test_bad_step_arguments_raise_before_anything_runs(plant, u, dt, match):
+    plant.reset()
+    plant.step([1.0, 0.0], 0.01)
+    before = (plant.time, dict(plant.signals), plant.clip_count)
+    with pytest.raises(ValueError, match=match):
+        plant.step(u, dt)
+    assert (plant.time, plant.signals, plant.clip_count) == before
+
+
+def test_newton_failure_raises_plant_error_and_keeps_the_last_good_state(paper_rig):
+    # One Newton iteration against an unreachable tolerance cannot converge.
+    failing = FemPlant(
+        paper_rig,
+        modified_newton=False,
+        max_newton_iterations=1,
+        newton_tolerance=1e-14,
+        newton_absolute_tolerance=1e-14,
+    )
+    at_rest = dict(failing.signals)
+    shape = failing.beam_shape()
+    with pytest.raises(PlantError) as info:
+        failing.step([40.0, 0.0], 0.01)
+    err = info.value
+    assert isinstance(err, RuntimeError)
+    assert 0.0 < err.time <= 0.01 and err.last_good_time == 0.0
+    assert "Newton did not converge" in err.reason and "t = " in str(err)
+    assert failing.time == 0.0 and failing.signals == at_rest
+    np.testing.assert_array_equal(failing.beam_shape(), shape)
+    with pytest.raises(PlantError):  # refuses to continue from a failed state
+        failing.step([0.0, 0.0], 0.01)
+    failing.reset()
+    assert failing.time == 0.0 and failing._failure is None
