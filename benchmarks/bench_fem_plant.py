@@ -1,0 +1,170 @@
+"""Benchmark of the FEM truth plant: stepping cost, real-time factor, accuracy.
+
+Run ``python benchmarks/bench_fem_plant.py`` (add ``--study`` for the step-size and
+Newton-tolerance studies behind the defaults; see docs/fem_plant.md). It prints its figures;
+it is not a test.
+
+Main figures: 5 s of the paper's 40 V motor step (Fig. 4) with dt = 0.01 s ``step`` calls
+at 8, 16 (default) and 32 elements: wall time, real-time factor, microseconds per ``step``
+call; and the same 5 s as one uninterrupted Exudyn solve (``step(u, 5.0)``: same model,
+same settings, one ``SolveSteps`` call), the floor the stepping interface is measured
+against. Targets on the 2-core machine: stepping <= 1.1 x uninterrupted, default mesh >= 10 x
+faster than real time. Then the default's accuracy against a fine-step reference.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from fem_plant.plant import FemPlant
+from fem_plant.rig import RigSpec
+
+DT = 0.01  # s, sample time (G5)
+DURATION = 5.0  # s
+V_M = 40.0  # V, the paper's open-loop motor step (Fig. 4)
+OUTPUTS = ("theta", "tip_deflection", "v_oc")
+
+
+def _stepped(plant: FemPlant, inputs: np.ndarray) -> tuple[float, np.ndarray]:
+    """Reset, step through ``inputs`` (shape (N, 2)) at DT; wall time (s) and outputs (N, 3)."""
+    plant.reset()
+    out = np.empty((len(inputs), len(OUTPUTS)))
+    t0 = time.perf_counter()
+    for k, u in enumerate(inputs):
+        plant.step(u, DT)
+        out[k] = [plant.signals[name] for name in OUTPUTS]
+    return time.perf_counter() - t0, out
+
+
+def _uninterrupted(plant: FemPlant, u: np.ndarray, duration: float) -> float:
+    plant.reset()
+    t0 = time.perf_counter()
+    plant.step(u, duration)
+    return time.perf_counter() - t0
+
+
+def _errors(out: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Max abs error of each output relative to the reference's max magnitude, shape (3,)."""
+    return np.max(np.abs(out - ref), axis=0) / np.max(np.abs(ref), axis=0)
+
+
+def main_figures(rig: RigSpec, repeats: int) -> None:
+    n_steps = round(DURATION / DT)
+    inputs = np.tile([V_M, 0.0], (n_steps, 1))
+    print(f"5 s of the {V_M:g} V motor step, dt = {DT} s; best of {repeats} runs")
+    print(
+        f"{'elements':>8} {'h (s)':>7} {'stepping (s)':>12} {'RT factor':>9} "
+        f"{'us/step':>8} {'one solve (s)':>13} {'ratio':>6}"
+    )
+    for n in (8, 16, 32):
+        plant = FemPlant(rig, n_elements=n)
+        t_step = min(_stepped(plant, inputs)[0] for _ in range(repeats))
+        t_one = min(_uninterrupted(plant, np.array([V_M, 0.0]), DURATION) for _ in range(repeats))
+        print(
+            f"{n:>8} {plant.step_size:>7.1e} {t_step:>12.3f} {DURATION / t_step:>9.1f} "
+            f"{1e6 * t_step / n_steps:>8.0f} {t_one:>13.3f} {t_step / t_one:>6.3f}"
+        )
+
+
+def accuracy(rig: RigSpec) -> None:
+    n_steps = round(DURATION / DT)
+    inputs = np.tile([V_M, 0.0], (n_steps, 1))
+    print("\nAccuracy of the default plant against a fine-step reference (same mesh)")
+    print("reference: h = 1.25e-4 s, full Newton, relative tolerance 1e-8")
+    _, ref = _stepped(
+        FemPlant(rig, step_size=1.25e-4, modified_newton=False, newton_tolerance=1e-8), inputs
+    )
+    _, out = _stepped(FemPlant(rig), inputs)
+    e = _errors(out, ref)
+    print(
+        "max error / max |reference|: "
+        + ", ".join(f"{name} {100 * v:.3f} %" for name, v in zip(OUTPUTS, e, strict=True))
+    )
+
+
+def step_study(rig: RigSpec) -> None:
+    """Step size h x jump_substeps on a held step and on a worst-case random ZOH input."""
+    rng = np.random.default_rng(0)
+    n = 30
+    random_u = np.column_stack([rng.uniform(-20, 20, n), rng.uniform(-200, 200, n)])
+    piezo_u = random_u.copy()
+    piezo_u[:, 0] = 0.0
+    held = np.tile([V_M, 0.0], (round(DURATION / DT), 1))
+    cases = {"40 V step 5 s": held, "random v_m,v_p 0.3 s": random_u, "random v_p 0.3 s": piezo_u}
+    print("\nStep-size study: max error / max |reference| [theta, tip, v_oc] in %, and wall s")
+    print("reference per case: h = 2e-5 s (random) or 1.25e-4 s (step), no jump split")
+    refs = {}
+    for name, u in cases.items():
+        h_ref = 1.25e-4 if u is held else 2e-5
+        refs[name] = _stepped(
+            FemPlant(
+                rig, step_size=h_ref, jump_substeps=1, modified_newton=False, newton_tolerance=1e-8
+            ),
+            u,
+        )[1]
+    print(f"{'h (s)':>7} {'split':>5}  " + "  ".join(f"{name:>30}" for name in cases))
+    for h in (2e-3, 1e-3, 5e-4):
+        for k in (1, 4, 8, 16):
+            cells = []
+            for name, u in cases.items():
+                wall, out = _stepped(FemPlant(rig, step_size=h, jump_substeps=k), u)
+                e = 100 * _errors(out, refs[name])
+                cells.append(f"{e[0]:6.3f} {e[1]:6.3f} {e[2]:6.3f} {wall:6.2f}s")
+            print(f"{h:>7.1e} {k:>5}  " + "  ".join(f"{c:>30}" for c in cells))
+
+
+def newton_study(rig: RigSpec) -> None:
+    """Newton relative/absolute tolerance and modified vs full Newton at the default h."""
+    inputs = np.tile([V_M, 0.0], (round(DURATION / DT), 1))
+    print("\nNewton study on the 40 V step (5 s, default h and mesh)")
+    print("errors against the same h with full Newton at relative tolerance 1e-9")
+    _, ref = _stepped(FemPlant(rig, modified_newton=False, newton_tolerance=1e-9), inputs)
+    print(
+        f"{'rel tol':>8} {'abs tol':>8} {'Newton':>8} {'wall (s)':>8} {'its/step':>8} "
+        f"{'jac/step':>8}  error [theta, tip, v_oc] %"
+    )
+    for rel in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
+        for absolute in (1e-7, 1e-6):
+            for modified in (True, False):
+                plant = FemPlant(
+                    rig,
+                    newton_tolerance=rel,
+                    newton_absolute_tolerance=absolute,
+                    modified_newton=modified,
+                )
+                try:
+                    wall, out = _stepped(plant, inputs)
+                except Exception as err:  # a failing setting is a result of the study
+                    print(
+                        f"{rel:>8.0e} {absolute:>8.0e} {'mod' if modified else 'full':>8} "
+                        f"failed: {err}"
+                    )
+                    continue
+                stats = plant.solver_statistics()
+                e = 100 * _errors(out, ref)
+                print(
+                    f"{rel:>8.0e} {absolute:>8.0e} {'mod' if modified else 'full':>8} "
+                    f"{wall:>8.3f} {stats['newton_iterations'] / stats['steps']:>8.2f} "
+                    f"{stats['jacobians'] / stats['steps']:>8.2f}  "
+                    f"{e[0]:.2e} {e[1]:.2e} {e[2]:.2e}"
+                )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeats", type=int, default=3, help="timing repeats (best taken)")
+    parser.add_argument("--study", action="store_true", help="also run the step/Newton studies")
+    args = parser.parse_args()
+    rig = RigSpec.paper()
+    main_figures(rig, args.repeats)
+    accuracy(rig)
+    if args.study:
+        step_study(rig)
+        newton_study(rig)
+
+
+if __name__ == "__main__":
+    main()
