@@ -126,7 +126,8 @@ _SENSOR_COLOUR = (255, 215, 0)
 _PREDICTION_ASPECT = 0.5
 #: Points a patch is drawn with along the deformed centre line.
 _PATCH_POINTS = 16
-_STRIP_TYPE = rr.components.LineStrip2DBatch._ARROW_DATATYPE
+#: Arrow type of Rerun's LineStrip2D component (list of float32 pairs).
+_STRIP_TYPE = rr.components.LineStrip2DBatch([[[0.0, 0.0], [1.0, 0.0]]]).as_arrow_array().type
 
 
 # ---------------------------------------------------------------------------- public API
@@ -721,6 +722,7 @@ def _beam_bounds(runs: Mapping[str, Trajectory], rig: RigSpec, scale: float) -> 
     ]
     clouds += [rigid_lines(t.signals["theta"], rig).reshape(-1, 2) for t in runs.values()]
     pts = np.concatenate([*clouds, _hub_circle(rig)])
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     margin = 0.1 * max(float(np.max(hi - lo)), rig.beam.length)
     return rrb.VisualBounds2D(

@@ -431,6 +431,34 @@ def test_blueprint_lays_out_every_view(runs, rig):
     assert kinds == {"TimeSeriesView", "Spatial2DView", "TextLogView"}
 
 
+def _bounds(view) -> tuple[list[float], list[float]]:
+    box = view.properties["VisualBounds2D"].range.as_arrow_array().to_pylist()[0]
+    return box["x_range"], box["y_range"]
+
+
+def test_view_bounds_hold_the_drawn_data(dataset, runs, rig):
+    """The views' bounds are in their (y-mirrored) frame: they must hold the data once it
+    is put through the recorded Transform3D scale, [1, -1] for the beam, [1, -k] for the
+    prediction fan."""
+    views = _views(recording_blueprint(runs, rig))
+    beam = next(v for v in views if str(v.name).startswith("Beam"))
+    (x0, x1), (y0, y1) = _bounds(beam)
+    pts = np.concatenate(
+        [t.beam_shapes.reshape(-1, 2) for t in runs.values() if t.beam_shapes.size]
+    )
+    assert x0 <= pts[:, 0].min() and pts[:, 0].max() <= x1
+    assert y0 <= -pts[:, 1].max() and -pts[:, 1].min() <= y1
+    fan = next(v for v in views if "prediction vs plant: theta" in str(v.name))
+    (x0, x1), (y0, y1) = _bounds(fan)
+    k = _static(dataset, "/prediction/theta", "Transform3D:scale")[0][1]
+    traj = runs["fem/mpc"]
+    pred = np.degrees(traj.predicted_outputs[:, :, 0] / rig.hub.encoder_gain)
+    shown = k * np.concatenate([pred.ravel(), np.degrees(traj.theta)])
+    assert x0 <= 0.0 and traj.sample_time[-1] + HORIZON * TS <= x1
+    assert y0 <= shown.min() and shown.max() <= y1
+    assert 0.3 < (y1 - y0) / (x1 - x0) < 0.8, "a readable aspect ratio"
+
+
 def test_blueprint_without_shapes_or_predictions(runs, rig):
     views = _views(recording_blueprint({"reduced/pi": runs["reduced/pi"]}, rig))
     spatial = [v for v in views if isinstance(v, rrb.Spatial2DView)]
