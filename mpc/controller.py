@@ -417,6 +417,7 @@ class LinearMPC:
             return None
         pb = self.problem
         U = (self._z[: self._mnu] * np.tile(self._su, pb.m)).reshape(pb.m, pb.nu)
+        U[0] = self._u_prev  # the applied input (the solution clipped into the bounds)
         dU = np.diff(np.vstack([self._u_km1, U]), axis=0)
         pred = self.qp_data.pred
         Y = (pred.Phi @ self._w[: self._nx] + pred.Psi @ U.ravel()).reshape(pb.p, pb.ny)

@@ -14,9 +14,10 @@ __all__ = [
     "HORIZON_M",
     "HORIZON_P",
     "INPUT_SCALE",
-    "KF_DISTURBANCE_NOISE_STD",
+    "KF_INPUT_DISTURBANCE_NOISE_STD",
     "KF_INPUT_NOISE_STD",
     "KF_MEASUREMENT_NOISE_STD",
+    "KF_OUTPUT_DISTURBANCE_NOISE_STD",
     "KF_STATE_NOISE_STD",
     "MAX_ITER",
     "MOVE_WEIGHTS",
@@ -78,8 +79,14 @@ MAX_ITER = 1000
 KF_MEASUREMENT_NOISE_STD = (1.0e-3, 1.0e-2)
 #: Kalman filter: white noise on the inputs (v_m, v_p), V: 1 % of the input spans.
 KF_INPUT_NOISE_STD = (1.0, 4.0)
-#: Kalman filter: noise driving each disturbance integrator, V per sample (1 mV).
-KF_DISTURBANCE_NOISE_STD = 1.0e-3
+#: Kalman filter: noise driving the output integrators (v_theta, v_oc), V per sample:
+#: 1 mV (v_theta gets none on the paper's model, see KalmanEstimator).
+KF_OUTPUT_DISTURBANCE_NOISE_STD = (1.0e-3, 1.0e-3)
+#: Kalman filter: noise driving the input integrators (v_m, v_p), V per sample: 0.1 V
+#: (0.1 % of the v_m span). On a +2 V amplifier offset the hub-angle error is below 1e-4
+#: rad 4 s after the move starts; 0.01 V took more than 6 s; the paper scenario is the same
+#: for 0.01 to 0.1 V.
+KF_INPUT_DISTURBANCE_NOISE_STD = (0.1, 0.1)
 #: Kalman filter: small white noise on every model state (keeps the Riccati equation
 #: well posed; states in rad, m-like modal units, and their rates).
 KF_STATE_NOISE_STD = 1.0e-6

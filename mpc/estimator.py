@@ -19,9 +19,10 @@ from numpy.typing import ArrayLike
 
 from mpc._checks import FloatArray, as_matrix, as_vector, frozen
 from mpc.defaults import (
-    KF_DISTURBANCE_NOISE_STD,
+    KF_INPUT_DISTURBANCE_NOISE_STD,
     KF_INPUT_NOISE_STD,
     KF_MEASUREMENT_NOISE_STD,
+    KF_OUTPUT_DISTURBANCE_NOISE_STD,
     KF_STATE_NOISE_STD,
 )
 from mpc.errors import MPCError
@@ -125,10 +126,13 @@ class KalmanEstimator:
     input_noise_std : float or array_like, shape (nu,), optional
         Standard deviation of white noise added to each input (process noise ``B w_u``), V.
         Default :data:`mpc.defaults.KF_INPUT_NOISE_STD` (G6).
-    disturbance_noise_std : float, optional
-        Standard deviation of the white noise driving each disturbance integrator, V per
-        sample (output disturbances) or V per sample (input disturbances).
-        Default :data:`mpc.defaults.KF_DISTURBANCE_NOISE_STD` (G6).
+    output_disturbance_noise_std : float or array_like, shape (ny,), optional
+        Standard deviation of the white noise driving the output integrators, V per sample
+        (entries of outputs without an integrator are unused). Default
+        :data:`mpc.defaults.KF_OUTPUT_DISTURBANCE_NOISE_STD` (G6).
+    input_disturbance_noise_std : float or array_like, shape (nu,), optional
+        The same for the input integrators, V per sample. Default
+        :data:`mpc.defaults.KF_INPUT_DISTURBANCE_NOISE_STD` (G6).
     state_noise_std : float, optional
         Small white noise on every model state (state units), which keeps the Riccati
         equation well posed. Default :data:`mpc.defaults.KF_STATE_NOISE_STD`.
@@ -136,18 +140,23 @@ class KalmanEstimator:
         Outputs that get an integrator. ``"auto"`` (default, MATLAB's rule): every output in
         order, skipping one whose integrator would make the augmented model unobservable.
         On the flexible-link model the v_theta integrator is skipped (the hub angle is
-        itself an integrator seen only through v_theta), v_oc gets one.
-    input_disturbances : sequence of int, optional
-        Inputs that get an integrated input disturbance (e.g. ``(0,)`` for a constant load
-        torque on the hub). Default none.
+        itself an integrator seen only through v_theta); v_oc gets one.
+    input_disturbances : "auto" or sequence of int, optional
+        Inputs that get an integrated input disturbance. ``"auto"`` (default) adds them, in
+        input order, until there are as many disturbances as outputs (n_d = n_y, the
+        offset-free condition), each only if the model stays observable. On the
+        flexible-link model this puts one on v_m: a constant torque or amplifier offset on
+        the hub. MATLAB's default stops at the output integrators and would leave a hub
+        angle offset under such a bias; ``()`` reproduces it.
 
     Notes
     -----
-    Offset-free tracking needs the augmented model to be observable and, at a steady state,
-    the innovation to vanish. The hub integrator of the flexible link plays the role of the
-    v_theta disturbance for any model error that leaves the steady-state motor voltage at
-    zero (stiffness, damping, inertia errors); a constant load torque needs
-    ``input_disturbances=(0,)``.
+    Offset-free tracking needs the augmented model to be observable with n_d = n_y
+    disturbances (Pannocchia and Rawlings 2003); then at a closed-loop steady state the
+    innovation vanishes and the predicted outputs equal the measured ones. For model errors
+    that leave the steady-state motor voltage at zero (stiffness, damping, inertia) the
+    hub integrator alone already removes the hub-angle offset; a constant input bias needs
+    the v_m input integrator.
 
     The gain is that of the "current" filter: ``x_hat(k|k) = x_hat(k|k-1) + M (y - C
     x_hat(k|k-1))`` with ``M = P C^T (C P C^T + R)^-1`` and P from
@@ -160,10 +169,11 @@ class KalmanEstimator:
         *,
         measurement_noise_std: ArrayLike | None = None,
         input_noise_std: ArrayLike | None = None,
-        disturbance_noise_std: float | None = None,
+        output_disturbance_noise_std: ArrayLike | None = None,
+        input_disturbance_noise_std: ArrayLike | None = None,
         state_noise_std: float | None = None,
         output_disturbances: Literal["auto"] | Sequence[int] = "auto",
-        input_disturbances: Sequence[int] = (),
+        input_disturbances: Literal["auto"] | Sequence[int] = "auto",
     ) -> None:
         A, B, C, Ts, names = read_model(model)
         n, nu, ny = A.shape[0], B.shape[1], C.shape[0]
@@ -180,48 +190,76 @@ class KalmanEstimator:
             nu,
             nonnegative=True,
         )
-        sig_d = as_vector(
-            "disturbance_noise_std",
-            KF_DISTURBANCE_NOISE_STD if disturbance_noise_std is None else disturbance_noise_std,
-            1,
+        sig_do = as_vector(
+            "output_disturbance_noise_std",
+            _default(
+                output_disturbance_noise_std,
+                KF_OUTPUT_DISTURBANCE_NOISE_STD,
+                ny,
+                "output_disturbance_noise_std",
+            ),
+            ny,
             positive=True,
-        )[0]
+        )
+        sig_di = as_vector(
+            "input_disturbance_noise_std",
+            _default(
+                input_disturbance_noise_std,
+                KF_INPUT_DISTURBANCE_NOISE_STD,
+                nu,
+                "input_disturbance_noise_std",
+            ),
+            nu,
+            positive=True,
+        )
         sig_x = as_vector(
             "state_noise_std",
             KF_STATE_NOISE_STD if state_noise_std is None else state_noise_std,
             1,
             nonnegative=True,
         )[0]
-        in_idx = _indices("input_disturbances", input_disturbances, nu)
-        base_A = np.block([[A, B[:, in_idx]], [np.zeros((len(in_idx), n)), np.eye(len(in_idx))]])
-        base_C = np.hstack([C, np.zeros((ny, len(in_idx)))])
+        for name, value in (
+            ("output_disturbances", output_disturbances),
+            ("input_disturbances", input_disturbances),
+        ):
+            if isinstance(value, str) and value != "auto":
+                raise MPCError(f"{name}: expected 'auto' or a sequence of indices, got {value!r}")
+        in_idx = (
+            []
+            if input_disturbances == "auto"
+            else _indices("input_disturbances", input_disturbances, nu)
+        )
         if output_disturbances == "auto":
+            # MATLAB's rule: an integrator on every output, in order, unless it makes the
+            # augmented model unobservable
             out_idx: list[int] = []
             for j in range(ny):
                 trial = [*out_idx, j]
-                if _observable_at_one(*_augment(base_A, base_C, trial)):
+                if _observable_at_one(*_augmented(A, B, C, trial, in_idx)):
                     out_idx = trial
-        elif isinstance(output_disturbances, str):
-            raise MPCError(
-                f"output_disturbances: expected 'auto' or indices, got {output_disturbances!r}"
-            )
         else:
             out_idx = _indices("output_disturbances", output_disturbances, ny)
-        Aa, Ca = _augment(base_A, base_C, out_idx)
+        if input_disturbances == "auto":
+            # fill up to ny disturbances (the offset-free condition n_d = n_y) with input
+            # integrators, in input order, while the augmented model stays observable
+            for i in range(nu):
+                if len(out_idx) + len(in_idx) >= ny:
+                    break
+                trial = [*in_idx, i]
+                if _observable_at_one(*_augmented(A, B, C, out_idx, trial)):
+                    in_idx = trial
+        Aa, Ca = _augmented(A, B, C, out_idx, in_idx)
         na = Aa.shape[0]
         if not _observable_at_one(Aa, Ca):
             raise MPCError(
                 "output_disturbances: the augmented model is unobservable at z = 1 "
                 f"(outputs {out_idx}, inputs {in_idx}); drop an integrator"
             )
-        # reorder to x_a = [x; d_out; d_in]
-        perm = list(range(n)) + list(range(n + len(in_idx), na)) + list(range(n, n + len(in_idx)))
-        Aa = Aa[np.ix_(perm, perm)]
-        Ca = Ca[:, perm]
         Ba = np.vstack([B, np.zeros((na - n, nu))])
         Q = np.zeros((na, na))
         Q[:n, :n] = B @ np.diag(sig_u**2) @ B.T + sig_x**2 * np.eye(n)
-        Q[n:, n:] = sig_d**2 * np.eye(na - n)
+        sig_d = np.concatenate([sig_do[out_idx], sig_di[in_idx]])
+        Q[n:, n:] = np.diag(sig_d**2)
         R = np.diag(sig_y**2)
         try:
             P = scipy.linalg.solve_discrete_are(Aa.T, Ca.T, Q, R)
@@ -338,13 +376,20 @@ class FullStateEstimator:
         """Nothing to do: the next state is read from the plant."""
 
 
-def _augment(A: FloatArray, C: FloatArray, out_idx: Sequence[int]) -> tuple[FloatArray, FloatArray]:
-    n, ny, k = A.shape[0], C.shape[0], len(out_idx)
-    E = np.zeros((ny, k))
+def _augmented(
+    A: FloatArray, B: FloatArray, C: FloatArray, out_idx: Sequence[int], in_idx: Sequence[int]
+) -> tuple[FloatArray, FloatArray]:
+    """A and C of ``[x; d_out; d_in]``: output integrators on ``out_idx``, input on ``in_idx``."""
+    n, ny = A.shape[0], C.shape[0]
+    ko, ki = len(out_idx), len(in_idx)
+    na = n + ko + ki
+    Aa = np.eye(na)
+    Aa[:n, :n] = A
+    Aa[:n, n + ko :] = B[:, list(in_idx)]
+    Ca = np.zeros((ny, na))
+    Ca[:, :n] = C
     for col, j in enumerate(out_idx):
-        E[j, col] = 1.0
-    Aa = np.block([[A, np.zeros((n, k))], [np.zeros((k, n)), np.eye(k)]])
-    Ca = np.hstack([C, E])
+        Ca[j, n + col] = 1.0
     return Aa, Ca
 
 
