@@ -9,10 +9,11 @@ For each typical run (5 s at Ts = 0.01 s): the wall time of ``simulate()`` and t
   imports;
 - ``fem/mpc``: the FEM plant under the MPC (shapes every 0.02 s), when both import.
 
-Then all runs in one recording (what ``python -m studies paper`` writes) against the sum of
-their simulation times. The first ``write_recording`` in a process also pays Rerun's lazy
-module imports and sink start-up (a few tenths of a second, once); it is reported on its own
-line ("first write"), and the per-run figures are the median of ``--repeat`` writes after it.
+Then the reduced runs, and all runs, in one recording each (what ``python -m studies paper``
+writes for ``--plant reduced`` and by default) against the sum of their simulation times.
+The first ``write_recording`` in a process also pays Rerun's lazy module imports and sink
+start-up (a few tenths of a second, once); it is reported on its own line ("first write"),
+and the per-run figures are the median of ``--repeat`` writes after it.
 
 Usage: ``python benchmarks/bench_recording.py [--duration 5] [--repeat 5] [--no-fem]``.
 """
@@ -131,13 +132,16 @@ def main(argv: list[str] | None = None) -> int:
                 f"{name:<24} {len(traj.sample_time):>7d} {len(traj.shape_time):>6d} "
                 f"{sim_time[name]:>11.3f} {rec:>9.3f} {rec / sim_time[name]:>6.1%}  {size:>7.2f}"
             )
-        path = out / "all.rrd"
-        rec_all = _time_write(path, runs, rig, args.repeat)
-        total = sum(sim_time.values())
-        print(
-            f"{'all runs, one .rrd':<24} {'':>7} {'':>6} {total:>11.3f} {rec_all:>9.3f} "
-            f"{rec_all / total:>6.1%}  {path.stat().st_size / 2**20:>7.2f}"
-        )
+        groups = {"reduced runs, one .rrd": "reduced/", "all runs, one .rrd": ""}
+        for label, prefix in groups.items():
+            group = {k: v for k, v in runs.items() if k.startswith(prefix)}
+            path = out / "group.rrd"
+            rec = _time_write(path, group, rig, args.repeat)
+            total = sum(sim_time[k] for k in group)
+            print(
+                f"{label:<24} {'':>7} {'':>6} {total:>11.3f} {rec:>9.3f} "
+                f"{rec / total:>6.1%}  {path.stat().st_size / 2**20:>7.2f}"
+            )
         print(f"first write in this process (lazy imports, sink start-up): {first:.3f} s")
     return 0
 
