@@ -207,6 +207,7 @@ def write_recording(
         sinks.append(rr.GrpcSink())
     rec.set_sinks(*sinks, default_blueprint=blueprint)
     try:
+        rec.send_recording_name(path.stem)
         _log_time_series(rec, runs)
         if set_point is not None:
             _log_set_point(rec, runs, float(set_point))

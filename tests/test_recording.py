@@ -298,6 +298,12 @@ def test_deflection_scale_magnifies_only_the_beam_view(tmp_path, runs, rig):
     np.testing.assert_allclose(theta, np.degrees(traj.theta), rtol=1e-12)
 
 
+def test_recording_is_named_after_the_file(dataset):
+    table = dataset.filter_contents(["/__properties/**"]).reader(index=None).to_arrow_table()
+    names = [c for c in table.column_names if c.endswith("RecordingInfo:name")]
+    assert names and table.column(names[0]).to_pylist()[0] == ["paper"]
+
+
 def test_hub_and_display_transform_are_static(dataset):
     hub = _static(dataset, "/beam/hub", "LineStrips2D:strips")
     assert len(hub) == 1 and len(hub[0]) > 10
