@@ -48,8 +48,8 @@ ahead as time series at the instants they predict, plotted with the plant's outp
 Because Rerun's 2-D views draw y downwards, ``/beam`` and ``/prediction/*`` carry a static
 ``Transform3D`` that mirrors y (scale ``[1, -1, 1]``; for the predictions ``[1, -k, 1]``
 with k > 0 giving a readable aspect ratio) so they display y up; the logged values
-themselves are unchanged. Run colours follow the controller (MPC blue, PI orange, open loop green),
-lighter for the reduced plant than for the FEM truth.
+themselves are unchanged. Run colours follow the controller (MPC blue, PI orange, open-loop
+motor step green, actuator step purple), lighter for the reduced plant than for the FEM.
 """
 
 from __future__ import annotations
@@ -104,13 +104,14 @@ _SET_POINT = "set_point"
 _RUN_PART = re.compile(r"[A-Za-z0-9_\-]+")
 _NS_PER_S = 1e9
 
+#: Run colour by the run name's last part (first matching prefix wins).
 _CONTROLLER_COLOURS: dict[str, tuple[int, int, int]] = {
     "mpc": (31, 119, 180),
     "pi": (255, 127, 14),
+    "open_loop_actuator": (148, 103, 189),
     "open_loop": (44, 160, 44),
 }
 _FALLBACK_COLOURS: tuple[tuple[int, int, int], ...] = (
-    (148, 103, 189),
     (140, 86, 75),
     (227, 119, 194),
     (23, 190, 207),

@@ -27,6 +27,7 @@ from studies.recording import (
     patch_lines,
     points_along,
     recording_blueprint,
+    run_colour,
     write_recording,
 )
 from studies.trajectory import Trajectory
@@ -195,6 +196,16 @@ def test_series_names_carry_run_and_unit(dataset):
     mpc = _static(dataset, "/theta/fem/mpc", "SeriesLines:colors")
     pi = _static(dataset, "/theta/reduced/pi", "SeriesLines:colors")
     assert mpc != pi
+
+
+def test_the_paper_runs_get_distinct_colours():
+    names = [
+        f"{plant}/{run}"
+        for plant in ("reduced", "fem")
+        for run in ("open_loop_motor", "open_loop_actuator", "mpc", "pi")
+    ]
+    colours = [run_colour(name, i) for i, name in enumerate(names)]
+    assert len(set(colours)) == len(names)
 
 
 def test_set_point_spans_the_longest_run(dataset, runs):
