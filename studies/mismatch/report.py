@@ -351,10 +351,15 @@ def _rows(spec: StudySpec, results: Sequence[dict[str, Any]]) -> list[_Row]:
     nominal_id = config_case_id(spec.base)
     labels = {c.case_id: c.label for c in spec.cases()}
     params = study_parameters(spec, results)
-    rows = []
-    for index, result in enumerate(results):
+    rows: list[_Row] = []
+    seen: set[str] = set()
+    for result in results:
         config = result.get("config", {})
+        index = len(rows)
         cid = str(result.get("case_id", config_case_id(config) if config else f"case{index}"))
+        if cid in seen:
+            continue  # a grid point that is the nominal case: the same case, reported once
+        seen.add(cid)
         metrics = result.get("metrics") or {}
         values = {key: _value_of(config, key) for key in spec.varied_keys}
         rows.append(
@@ -493,6 +498,10 @@ _RANK_COLUMNS = (
     "cases",
     "spearman_rho",
     "p_value",
+    "spearman_rho_distance",
+    "p_value_distance",
+    "score",
+    "dependence",
     "linear_slope",
     "slope_unit",
 )
@@ -522,9 +531,7 @@ def rank_parameters(spec: StudySpec, results: Sequence[dict[str, Any]]) -> list[
     for metric in RANKED_METRICS:
         if spec.monte_carlo:
             entries = [_rank_spearman(p, rows, metric) for p in params]
-            entries.sort(
-                key=lambda e: -abs(e["spearman_rho"]) if not math.isnan(e["spearman_rho"]) else 1
-            )
+            entries.sort(key=lambda e: -e["score"] if not math.isnan(e["score"]) else 1.0)
         else:
             entries = [_rank_one_at_a_time(p, params, rows, metric) for p in params]
             entries.sort(key=_degradation_key)
@@ -610,6 +617,7 @@ def _rank_one_at_a_time(
 
 
 def _rank_spearman(param: Parameter, rows: Sequence[_Row], metric: str) -> dict[str, Any]:
+    """Spearman's rho of the metric against the value and against its distance to nominal."""
     entry: dict[str, Any] = {
         "metric": metric,
         "parameter": param.name,
@@ -621,6 +629,10 @@ def _rank_spearman(param: Parameter, rows: Sequence[_Row], metric: str) -> dict[
         ),
         "spearman_rho": math.nan,
         "p_value": math.nan,
+        "spearman_rho_distance": math.nan,
+        "p_value_distance": math.nan,
+        "score": math.nan,
+        "dependence": "",
         "linear_slope": math.nan,
         "slope_unit": "",
         "cases": 0,
@@ -630,16 +642,31 @@ def _rank_spearman(param: Parameter, rows: Sequence[_Row], metric: str) -> dict[
         return entry
     used = [r for r in rows if not math.isnan(_badness(r, metric))]
     entry["cases"] = len(used)
-    if used:
-        x = np.array([float(r.values[param.key]) for r in used])
-        y = np.array([_badness(r, metric) for r in used])
-        entry["spearman_rho"], entry["p_value"] = _spearman(x, y)
-        finite = np.isfinite(y)
-        if finite.sum() >= 3 and np.ptp(x[finite]) > 0:
-            slope = float(np.polyfit(param.display(1.0) * x[finite], y[finite], 1)[0])
-            entry["linear_slope"] = slope
-            unit = METRIC_UNITS.get(metric, "")
-            entry["slope_unit"] = f"{unit} per {param.unit or 'unit'}"
+    if not used:
+        return entry
+    x = np.array([float(r.values[param.key]) for r in used])
+    nominal = float(param.nominal) if _is_number(param.nominal) else float(np.median(x))
+    distance = np.abs(x - nominal)
+    y = np.array([_badness(r, metric) for r in used])
+    rho, p = _spearman(x, y)
+    rho_d, p_d = _spearman(distance, y)
+    entry.update(spearman_rho=rho, p_value=p, spearman_rho_distance=rho_d, p_value_distance=p_d)
+    candidates = [(abs(v), name) for v, name in ((rho, "value"), (rho_d, "distance"))]
+    candidates = [c for c in candidates if not math.isnan(c[0])]
+    if not candidates:
+        return entry
+    score, dependence = max(candidates)
+    entry.update(score=score, dependence=dependence)
+    against = x if dependence == "value" else distance
+    finite = np.isfinite(y)
+    if finite.sum() >= 3 and np.ptp(against[finite]) > 0:
+        slope = float(np.polyfit(param.display(1.0) * against[finite], y[finite], 1)[0])
+        unit = METRIC_UNITS.get(metric, "")
+        per = param.unit or "unit"
+        entry["linear_slope"] = slope
+        entry["slope_unit"] = (
+            f"{unit} per {per}" if dependence == "value" else f"{unit} per {per} from nominal"
+        )
     return entry
 
 
@@ -1383,26 +1410,39 @@ def _ranking_lines(spec: StudySpec, ranking: Sequence[dict[str, Any]]) -> list[s
         return ["Nothing varied, nothing to rank."]
     if spec.monte_carlo:
         lines = [
-            "Method: Spearman's rank correlation rho between each parameter's samples and the "
-            "metric, over every case that did not fail; unstable cases and NaN metrics (never "
-            "settled) count as worse than every finite value. Sorted by |rho|. The slope is "
-            "the least-squares line through the ok cases with a finite metric (metric units "
-            "per parameter display unit). Categorical parameters are not ranked.",
+            "Method: Spearman's rank correlation between the metric and each parameter, "
+            "over every case that did not fail; unstable cases and NaN metrics (never "
+            "settled) count as worse than every finite value. Two correlations per "
+            "parameter: with its value (rho, a one-sided effect: e.g. underestimating hurts) "
+            "and with its distance from nominal (rho_d, |value - nominal|: both signs hurt). "
+            "Parameters are sorted by the larger of |rho| and |rho_d|; the slope is the "
+            "least-squares line of the metric, over the ok cases with a finite metric, "
+            "against whichever of the two ranked it. Categorical parameters are not ranked.",
             "",
         ]
-        header = ["metric", "rank", "parameter", "rho", "p-value", "cases", "slope"]
-        rows = [
-            [
-                _metric_header(e["metric"]),
-                e["rank"],
-                e["parameter"],
-                _fmt(e["spearman_rho"], 3),
-                _fmt(e["p_value"], 2),
-                e["cases"],
-                f"{_fmt(e['linear_slope'], 3)} {e['slope_unit']}".strip(),
-            ]
-            for e in ranking
-        ]
+        header = ["metric", "rank", "parameter", "rho (value)", "p", "rho_d (distance)", "p_d"]
+        header += ["cases", "slope"]
+        rows = []
+        for e in ranking:
+            _, unit, factor = _metric_label(e["metric"])
+            slope = e["linear_slope"]
+            slope_text = ""
+            if isinstance(slope, float) and math.isfinite(slope):
+                per = e["slope_unit"].split(" per ", 1)[-1]
+                slope_text = f"{_fmt(slope * factor, 3)} {unit} per {per}"
+            rows.append(
+                [
+                    _metric_header(e["metric"]),
+                    e["rank"],
+                    e["parameter"],
+                    _fmt(e["spearman_rho"], 3),
+                    _fmt(e["p_value"], 2),
+                    _fmt(e["spearman_rho_distance"], 3),
+                    _fmt(e["p_value_distance"], 2),
+                    e["cases"],
+                    slope_text,
+                ]
+            )
     else:
         lines = [
             "Method: one parameter at a time. Along each parameter, with the other varied "
@@ -1507,10 +1547,16 @@ def _findings(
         name = _METRIC_NAMES[metric]
         if spec.monte_carlo:
             e = entries[0]
-            if not math.isnan(e["spearman_rho"]):
+            if not math.isnan(e["score"]):
+                rho, pv = (
+                    (e["spearman_rho"], e["p_value"])
+                    if e["dependence"] == "value"
+                    else (e["spearman_rho_distance"], e["p_value_distance"])
+                )
+                what = "" if e["dependence"] == "value" else " (its distance from nominal)"
                 out.append(
-                    f"The {name} correlates most with the {e['parameter']} (Spearman rho = "
-                    f"{e['spearman_rho']:.2f}, p = {_fmt(e['p_value'], 2)}, n = {e['cases']})."
+                    f"The {name} correlates most with the {e['parameter']}{what}: Spearman "
+                    f"rho = {rho:.2f}, p = {_fmt(pv, 2)}, n = {e['cases']}."
                 )
             continue
         ranked = [e for e in entries if not math.isnan(e["worst_degradation_percent"])]
