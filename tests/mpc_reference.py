@@ -36,7 +36,7 @@ def simulate_outputs(model: SimpleNamespace, x0: np.ndarray, U: np.ndarray, p: i
     return Y
 
 
-def cost(pb, model, x0, u_prev, R, U, eps: float = 0.0) -> float:  # noqa: ANN001
+def cost(pb, model, x0, u_prev, R, U, eps: float = 0.0) -> float:
     """Cost (35) of the plan U (m, nu), summed term by term, plus the slack penalty."""
     Y = simulate_outputs(model, x0, U, pb.p)
     J = float(np.sum(((Y - R) / pb.output_scale * pb.output_weights) ** 2))
@@ -50,7 +50,7 @@ def cost(pb, model, x0, u_prev, R, U, eps: float = 0.0) -> float:  # noqa: ANN00
     return J + pb.soft_weight * (eps**2 + eps)
 
 
-def min_slack(pb, model, x0, U) -> float:  # noqa: ANN001
+def min_slack(pb, model, x0, U) -> float:
     """Smallest slack (scaled output units) that makes the plan meet the soft bounds."""
     Y = simulate_outputs(model, x0, U, pb.p)
     lo = (pb.y_min - Y) / pb.output_scale
@@ -58,7 +58,7 @@ def min_slack(pb, model, x0, U) -> float:  # noqa: ANN001
     return float(max(0.0, np.max(lo), np.max(hi)))
 
 
-def brute_force_plan(pb, model, x0, u_prev, R) -> tuple[np.ndarray, float]:  # noqa: ANN001
+def brute_force_plan(pb, model, x0, u_prev, R) -> tuple[np.ndarray, float]:
     """Exact constrained optimum by enumerating active sets.
 
     Variables ``v = [U.ravel(); eps]`` in volts (eps only if the problem has output
@@ -113,12 +113,15 @@ def brute_force_plan(pb, model, x0, u_prev, R) -> tuple[np.ndarray, float]:  # n
     if soft:
         Yfree = simulate_outputs(model, x0, np.zeros((m, nu)), p).ravel()
         Ymap = np.column_stack(
-            [simulate_outputs(model, np.zeros_like(x0), e[: m * nu].reshape(m, nu), p).ravel()
-             for e in np.eye(nv)]
+            [
+                simulate_outputs(model, np.zeros_like(x0), e[: m * nu].reshape(m, nu), p).ravel()
+                for e in np.eye(nv)
+            ]
         )
         sy = np.tile(pb.output_scale, p)
-        for k, (ymin, ymax) in enumerate(zip(np.tile(pb.y_min, p), np.tile(pb.y_max, p),
-                                              strict=True)):
+        for k, (ymin, ymax) in enumerate(
+            zip(np.tile(pb.y_min, p), np.tile(pb.y_max, p), strict=True)
+        ):
             if np.isfinite(ymin):  # (y - ymin)/sy + eps >= 0
                 e = Ymap[k] / sy[k]
                 e[-1] = 1.0

@@ -15,12 +15,12 @@ from reduced_model import AssumedModesModel
 
 
 @pytest.fixture(scope="module")
-def predictor():  # noqa: ANN201
+def predictor():
     """The paper's predictor: 1 mode, Ts = 0.01 s (G5)."""
     return AssumedModesModel(RigSpec.paper(), n_modes=1).discretize(0.01)
 
 
-def test_defaults_are_the_papers(predictor) -> None:  # noqa: ANN001
+def test_defaults_are_the_papers(predictor) -> None:
     mpc = LinearMPC(predictor)
     pb = mpc.problem
     assert (pb.p, pb.m, pb.Ts) == (70, 5, 0.01)
@@ -56,7 +56,7 @@ def test_defaults_are_the_papers(predictor) -> None:  # noqa: ANN001
         (dict(initial_guess="warm"), "initial_guess"),
     ],
 )
-def test_bad_arguments_name_the_argument(predictor, kwargs, name) -> None:  # noqa: ANN001
+def test_bad_arguments_name_the_argument(predictor, kwargs, name) -> None:
     with pytest.raises(ValueError, match=rf"^{name}\b"):
         LinearMPC(predictor, **kwargs)
 
@@ -71,24 +71,24 @@ def test_bad_arguments_name_the_argument(predictor, kwargs, name) -> None:  # no
         (dict(D=np.ones((2, 2))), "model.D"),
     ],
 )
-def test_bad_models(predictor, change, match) -> None:  # noqa: ANN001
+def test_bad_models(predictor, change, match) -> None:
     fields = dict(A=predictor.A, B=predictor.B, C=predictor.C, D=predictor.D, Ts=predictor.Ts)
     fields.update(change)
     with pytest.raises(ValueError, match=match):
         LinearMPC(SimpleNamespace(**fields))
 
 
-def test_model_without_sample_time(predictor) -> None:  # noqa: ANN001
+def test_model_without_sample_time(predictor) -> None:
     """A continuous model (no Ts) is rejected naming the model."""
     cont = SimpleNamespace(A=predictor.A, B=predictor.B, C=predictor.C, D=predictor.D)
-    with pytest.raises(ValueError, match="^model: needs attribute 'Ts'"):
+    with pytest.raises(ValueError, match=r"^model: needs attribute 'Ts'"):
         LinearMPC(cont)
 
 
 def test_problem_replace_validates_again() -> None:
     pb = MPCProblem(nu=2, ny=2, Ts=0.01)
     assert pb.replace(m=3).m == 3
-    with pytest.raises(MPCError, match="^m:"):
+    with pytest.raises(MPCError, match=r"^m:"):
         pb.replace(m=71)
     with pytest.raises(AttributeError):
         pb.p = 3  # type: ignore[misc]
@@ -106,14 +106,14 @@ def test_problem_replace_validates_again() -> None:
         ((0.0, 0.0), np.zeros((69, 2)), "reference"),
     ],
 )
-def test_bad_step_inputs(predictor, y, r, name) -> None:  # noqa: ANN001
+def test_bad_step_inputs(predictor, y, r, name) -> None:
     mpc = LinearMPC(predictor)
     with pytest.raises(ValueError, match=rf"^{name}:"):
         mpc.step(np.array(y), np.array(r))
     assert mpc.last is None  # nothing happened
 
 
-def test_step_record(predictor) -> None:  # noqa: ANN001
+def test_step_record(predictor) -> None:
     mpc = LinearMPC(predictor)
     mpc.reset()
     assert mpc.last is None
@@ -138,7 +138,7 @@ def test_step_record(predictor) -> None:  # noqa: ANN001
     assert u[0] == pytest.approx(50.0)
 
 
-def test_preview_reference_equals_constant(predictor) -> None:  # noqa: ANN001
+def test_preview_reference_equals_constant(predictor) -> None:
     """A preview that is constant gives the same input as the constant set point."""
     a, b = LinearMPC(predictor), LinearMPC(predictor)
     r = np.array([0.3958, 0.0])
@@ -150,7 +150,7 @@ def test_preview_reference_equals_constant(predictor) -> None:  # noqa: ANN001
         y = y + 0.01
 
 
-def test_reset_restarts(predictor) -> None:  # noqa: ANN001
+def test_reset_restarts(predictor) -> None:
     mpc = LinearMPC(predictor)
     r = np.array([0.3958, 0.0])
     u1 = mpc.step(np.zeros(2), r)
@@ -158,28 +158,28 @@ def test_reset_restarts(predictor) -> None:  # noqa: ANN001
         mpc.step(np.full(2, 0.01), r)
     mpc.reset()
     np.testing.assert_array_equal(mpc.step(np.zeros(2), r), u1)
-    with pytest.raises(ValueError, match="^u0:"):
+    with pytest.raises(ValueError, match=r"^u0:"):
         mpc.reset(np.array([100.0, 0.0]))
 
 
 class _FailingQP:
     """Stands in for the ProxSuite workspace and never solves."""
 
-    def __init__(self, n: int, status) -> None:  # noqa: ANN001
+    def __init__(self, n: int, status) -> None:
         info = SimpleNamespace(status=status, iter=7)
         self.results = SimpleNamespace(info=info, x=np.full(n, np.nan), z=np.zeros(0))
 
-    def update(self, **kwargs) -> None:  # noqa: ANN003
+    def update(self, **kwargs) -> None:
         pass
 
-    def solve(self, *args) -> None:  # noqa: ANN002
+    def solve(self, *args) -> None:
         pass
 
 
 @pytest.mark.parametrize(
     "status", [proxqp.PROXQP_MAX_ITER_REACHED, proxqp.PROXQP_PRIMAL_INFEASIBLE]
 )
-def test_forced_failure_applies_the_next_planned_move(predictor, status) -> None:  # noqa: ANN001
+def test_forced_failure_applies_the_next_planned_move(predictor, status) -> None:
     mpc = LinearMPC(predictor)
     r = np.array([0.3958, 0.0])
     mpc.step(np.zeros(2), r)
@@ -201,7 +201,7 @@ def test_forced_failure_applies_the_next_planned_move(predictor, status) -> None
     np.testing.assert_allclose(u, plan[-1])
 
 
-def test_failure_on_the_first_step_holds_u0(predictor) -> None:  # noqa: ANN001
+def test_failure_on_the_first_step_holds_u0(predictor) -> None:
     mpc = LinearMPC(predictor, du_min=(-5.0, -20.0), du_max=(5.0, 20.0))
     mpc.reset(np.array([10.0, -30.0]))
     mpc._qp = _FailingQP(mpc.qp_data.nz, proxqp.PROXQP_MAX_ITER_REACHED)

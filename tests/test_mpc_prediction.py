@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from mpc_reference import random_model, simulate_outputs
 
 from mpc import prediction_matrices
 from mpc.prediction import blocking_matrix
-from mpc_reference import random_model, simulate_outputs
 
 
 @pytest.mark.parametrize(("p", "m"), [(1, 1), (5, 1), (8, 3), (12, 12)])

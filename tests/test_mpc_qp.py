@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from mpc import FullStateEstimator, LinearMPC
 from mpc_reference import brute_force_plan, cost, random_model, simulate_outputs
 
+from mpc import FullStateEstimator, LinearMPC
 
-def _controller(model, x0, **kw):  # noqa: ANN001, ANN202
+
+def _controller(model, x0, **kw):
     est = FullStateEstimator(model, lambda: x0)
     return LinearMPC(model, estimator=est, **kw)
 
@@ -51,6 +51,7 @@ def test_unconstrained_first_move_is_least_squares() -> None:
     u = mpc.step(model.C @ x0, r)
     pb = mpc.problem
     R = np.tile(r, (p, 1))
+
     # residual(U) = A U - b, affine in U: columns from unit plans
     def residual(U: np.ndarray) -> np.ndarray:
         Y = simulate_outputs(model, x0, U.reshape(m, 2), p)
