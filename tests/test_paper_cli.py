@@ -1,0 +1,102 @@
+"""``python -m studies paper``: end to end on the reduced plant and a short FEM run; errors."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from studies.cli import main
+from studies.trajectory import Trajectory
+
+FIGURES = (
+    "fig4_motor_step",
+    "fig5_actuator_step",
+    "fig6_joint_angle",
+    "fig7_tip_displacement",
+    "fig8_mpc_voltages",
+)
+
+
+def test_paper_end_to_end_on_the_reduced_plant(tmp_path) -> None:
+    out = tmp_path / "paper"
+    assert (
+        main(["paper", "--plant", "reduced", "--duration", "1.5", "--out", str(out), "--quiet"])
+        == 0
+    )
+    for name in FIGURES:
+        assert (out / f"{name}.png").stat().st_size > 10_000
+        header = (out / f"{name}.csv").read_text().splitlines()[0]
+        assert header.startswith("time_s,reduced_")
+    for name in ("table1.csv", "summary.md", "summary.json", "paper.rrd"):
+        assert (out / name).exists(), name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["plants"] == ["reduced"]
+    # Table I: closed form (15) and the reduced model's free-hub frequency (E1, E5).
+    assert summary["table1"]["omega_clamped_closed_form"][0] == pytest.approx(9.749, abs=1e-3)
+    assert summary["table1"]["omega_free_reduced_N4"][0] == pytest.approx(11.575, abs=1e-3)
+    mpc = summary["metrics"]["reduced/mpc"]
+    assert mpc["bound_violations"] == 0 and mpc["solver_failures"] == 0 and mpc["completed"]
+    # The saved run is the one the metrics were computed from.
+    run = Trajectory.load(out / "runs" / "reduced_mpc.npz")
+    assert run.theta.size == 151
+    assert np.max(np.abs(run.tip_deflection)) == pytest.approx(mpc["peak_tip_deflection_m"])
+    text = (out / "summary.md").read_text()
+    assert "| settling_time_s | s |" in text and "![fig6_joint_angle]" in text
+    assert math.isfinite(summary["wall_time_s"])
+
+
+def test_paper_short_fem_run(tmp_path) -> None:
+    out = tmp_path / "fem"
+    assert main(["paper", "--plant", "fem", "--duration", "0.3", "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    # The FEM's free-hub first frequency against the reduced model (E1: 11.575 rad/s).
+    assert summary["table1"]["omega_free_fem"][0] == pytest.approx(11.575, rel=2e-3)
+    assert summary["metrics"]["fem/mpc"]["completed"]
+    run = Trajectory.load(out / "runs" / "fem_mpc.npz")
+    assert run.beam_shapes.ndim == 3 and run.beam_shapes.shape[0] >= 10
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--config", "{tmp}/missing.toml"], "rig file not found"),
+        (["--config", "{tmp}/bad.toml"], "not valid TOML"),
+        (["--config", "{tmp}/unknown.toml"], "beam.colour"),
+        (["--config", "{tmp}/negative.toml"], "hub.inertia"),
+        (["--out", "{tmp}/file.txt"], "is not a folder"),
+        (["--duration", "-1"], "closed_loop_duration"),
+    ],
+)
+def test_option_errors_exit_nonzero_without_traceback(tmp_path, capsys, args, message) -> None:
+    (tmp_path / "bad.toml").write_text("[beam\n")
+    (tmp_path / "unknown.toml").write_text("[beam]\ncolour = 1.0\n")
+    (tmp_path / "negative.toml").write_text("[hub]\ninertia = -0.1\n")
+    (tmp_path / "file.txt").write_text("x")
+    argv = ["paper", "--plant", "reduced", "--quiet", "--out", str(tmp_path / "o")]
+    argv += [a.format(tmp=tmp_path) for a in args]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_unknown_plant_is_an_argparse_error(capsys) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["paper", "--plant", "truth"])
+    assert info.value.code == 2
+    assert "invalid choice: 'truth'" in capsys.readouterr().err
+
+
+def test_module_entry_point_reports_errors_cleanly(tmp_path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "studies", "paper", "--config", str(tmp_path / "none.toml")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert "error: rig file not found" in proc.stderr and "Traceback" not in proc.stderr
