@@ -176,20 +176,22 @@ def test_case_is_deterministic_and_picklable(tmp_path) -> None:
 
 
 def test_deliberately_unstable_case_is_classified(tmp_path) -> None:
-    # The predictor believes the motor 5x weaker and the encoder half as sensitive: the
-    # MPC's loop gain is 10x too high and the hub runs away (criterion 2 of case.py).
+    # The predictor believes the sensor 20 times less sensitive than it is: the estimator
+    # reads every millivolt of v_oc as a 20 times larger vibration and the MPC's piezo and
+    # motor moves excite the beam until w(L) passes 0.3 L (criterion 3 of case.py).
     spec = study_from_dict(
         {
             "name": "unstable",
             "plant": "reduced",
             "manoeuvre": {"duration": 3.0},
-            "predictor": {"errors": {"torque_constant": -0.8, "encoder_gain": -0.5}},
+            "predictor": {"errors": {"sensor_coefficient": -0.95}},
         }
     )
     result = run_case(spec.cases()[0].config)
     assert result["status"] == "unstable"
-    assert "diverged: |theta - theta_ref|" in result["reason"]
+    assert "diverged: |w(L)|" in result["reason"] and "> 0.3 L" in result["reason"]
     assert result["metrics"] is not None  # what ran before the stop is measured
+    assert result["metrics"]["peak_tip_deflection_m"] > 0.3
 
 
 def test_failed_case_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch) -> None:
