@@ -95,13 +95,13 @@ def step_study(rig: RigSpec) -> None:
     held = np.tile([V_M, 0.0], (round(DURATION / DT), 1))
     cases = {"40 V step 5 s": held, "random v_m,v_p 0.3 s": random_u, "random v_p 0.3 s": piezo_u}
     print("\nStep-size study: max error / max |reference| [theta, tip, v_oc] in %, and wall s")
-    print("reference per case: h = 2e-5 s (random) or 1.25e-4 s (step), no jump split")
+    print("reference per case: h = 2e-5 s (random) or 1.25e-4 s (step), first step split in 16")
     refs = {}
     for name, u in cases.items():
         h_ref = 1.25e-4 if u is held else 2e-5
         refs[name] = _stepped(
             FemPlant(
-                rig, step_size=h_ref, jump_substeps=1, modified_newton=False, newton_tolerance=1e-8
+                rig, step_size=h_ref, jump_substeps=16, modified_newton=False, newton_tolerance=1e-8
             ),
             u,
         )[1]
