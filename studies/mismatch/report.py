@@ -1580,6 +1580,15 @@ def _findings(
         out += [b["text"] for b in found]
     elif params and counts.get("unstable", 0) == 0:
         out.append("No case was unstable: no stability boundary lies inside the tested ranges.")
+    if params and counts.get("unstable", 0) and not spec.monte_carlo:
+        on_slices = {r.case_id for p in params for r in _slice(p, params, rows)[0]}
+        off = [r for r in rows if r.status == "unstable" and r.case_id not in on_slices]
+        if off:
+            listed = "; ".join(r.pretty for r in off[:5]) + ("; ..." if len(off) > 5 else "")
+            out.append(
+                f"{len(off)} unstable case(s) lie off the one-parameter slices, where "
+                f"parameters combine: {listed}."
+            )
     not_settled = sum(r.status == "ok" and math.isnan(r.metric("settling_time_s")) for r in rows)
     if not_settled:
         out.append(f"{not_settled} ok case(s) never settled into the 2 % band within the run.")
@@ -1669,7 +1678,7 @@ def write_report(
     heatmaps: list[tuple[str, str]] = []
     if len(spec.grid) == 2 and not spec.monte_carlo and len(params) == 2 and rows:
         px, py = params
-        if any(r.metrics for r in rows) or any(r.status != "ok" for r in rows):
+        if any(r.metrics for r in rows):
             for metric in spec.metrics:
                 path = figures / f"heatmap_{metric}.png"
                 _heatmap_figure(spec, px, py, rows, metric, path)
