@@ -410,6 +410,19 @@ class LinearMPC:
             self._dual_ws[:] = 0.0
         return u
 
+    def last_qp(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Copies of the per-step QP data of the last step (for benchmarks and checks).
+
+        Returns
+        -------
+        g : ndarray, shape (nz,)
+            Linear term; the QP is ``min 1/2 z^T H z + g^T z`` with ``H = qp_data.H``.
+        l, u : ndarray, shape (n_in,)
+            Bounds of the general rows ``qp_data.G_in``; the box is ``qp_data.l_box``,
+            ``qp_data.u_box``.
+        """
+        return self._g.copy(), self._lo.copy(), self._hi.copy()
+
     @property
     def last(self) -> MPCStep | None:
         """Record of the last step (built on access, with copies), or None after reset."""
