@@ -992,7 +992,7 @@ def _mark_outside(ax: Any, rows: Sequence[_Row], param: Parameter, metric: str) 
         if xs:
             ax.scatter(
                 xs,
-                [0.96] * len(xs),
+                [1.04] * len(xs),
                 transform=trans,
                 marker=marker,
                 color=colour,
@@ -1009,7 +1009,7 @@ def _mark_outside(ax: Any, rows: Sequence[_Row], param: Parameter, metric: str) 
     if xs:
         ax.scatter(
             xs,
-            [0.96] * len(xs),
+            [1.04] * len(xs),
             transform=trans,
             marker="^",
             facecolor="none",
@@ -1108,6 +1108,9 @@ def _sensitivity_figure(
     return what
 
 
+_LABEL_BOX = {"facecolor": "white", "edgecolor": "none", "alpha": 0.85, "pad": 1.5}
+
+
 def _heatmap_figure(
     spec: StudySpec,
     px: Parameter,
@@ -1181,7 +1184,8 @@ def _heatmap_figure(
         if r.is_nominal:
             text = f"{text}\n(nominal)"
         if text:
-            ax.text(j, i, text, ha="center", va="center", fontsize=7, color=colour)
+            box = None if r.status == "ok" and math.isfinite(r.metric(metric)) else _LABEL_BOX
+            ax.text(j, i, text, ha="center", va="center", fontsize=7, color=colour, bbox=box)
     ax.set_xticks(range(nx))
     ax.set_xticklabels([px.format(v, signed=False) for v in px.values])
     ax.set_yticks(range(ny))
@@ -1733,7 +1737,8 @@ def write_report(
         md += [
             "Each report metric against each varied parameter, ok cases only on the lines; "
             "unstable (red x), failed (black square) and never-settled (purple triangle) "
-            "cases are marked along the top of each plot; the star is the nominal case. "
+            "cases are marked just above each plot (at their parameter value); the star is "
+            "the nominal case. "
             + (
                 "Monte Carlo: every case, the other parameters varying too."
                 if spec.monte_carlo
