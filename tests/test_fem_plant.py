@@ -410,3 +410,66 @@ def test_newton_failure_raises_plant_error_and_keeps_the_last_good_state(paper_r
         failing.step([0.0, 0.0], 0.01)
     failing.reset()
     assert failing.time == 0.0 and failing._failure is None
+
+
+def test_prescribed_angle_without_rate_and_a_rotated_start(paper_rig):
+    # The rate defaults to a central difference of the angle; a constant angle starts the
+    # beam rotated and at rest (straight, no deflection).
+    spin_up = FemPlant(paper_rig, drive="prescribed", hub_angle=lambda t: 0.5 * t**2)
+    for _ in range(20):
+        spin_up.step([0.0, 0.0], 0.01)
+    assert spin_up.signals["theta"] == pytest.approx(0.5 * 0.2**2, rel=1e-9)
+    assert spin_up.signals["theta_rate"] == pytest.approx(0.2, rel=1e-4)
+    assert spin_up.signals["tip_deflection"] < 0.0  # the accelerated beam lags behind
+    held = FemPlant(paper_rig, drive="prescribed", hub_angle=0.5)
+    held.step([0.0, 0.0], 0.05)
+    tip = held.node_positions()[-1]
+    np.testing.assert_allclose(tip, [math.cos(0.5), math.sin(0.5)], atol=1e-9)
+    assert held.signals["tip_deflection"] == pytest.approx(0.0, abs=1e-9)
+
+
+def _motor_step_outputs(plant: FemPlant, duration: float) -> np.ndarray:
+    plant.reset()
+    rows = []
+    for _ in range(round(duration / 0.01)):
+        plant.step([40.0, 0.0], 0.01)
+        rows.append([plant.signals[k] for k in ("theta", "tip_deflection", "v_oc")])
+    return np.array(rows)
+
+
+def test_default_step_size_is_accurate_on_the_40_volt_step(paper_rig):
+    # Reference: the same model at h = 2.5e-4 s with the jump split in 16 and full Newton
+    # at 1e-8 (its own error is ~0.01 %, docs/fem_plant.md). 0.5 s of Fig. 4's 40 V step:
+    # the default (h = 2 ms, split 8) must stay within 0.3 % of each signal's maximum
+    # (measured ~0.1 % over 5 s); without the split it is 0.8 %, which this would catch.
+    ref = _motor_step_outputs(
+        FemPlant(
+            paper_rig,
+            step_size=2.5e-4,
+            jump_substeps=16,
+            modified_newton=False,
+            newton_tolerance=1e-8,
+        ),
+        0.5,
+    )
+    out = _motor_step_outputs(FemPlant(paper_rig), 0.5)
+    err = np.max(np.abs(out - ref), axis=0) / np.max(np.abs(ref), axis=0)
+    assert np.all(err < 3e-3), err
+
+
+@pytest.mark.slow
+def test_default_step_size_is_accurate_over_five_seconds(paper_rig):
+    # The benchmark's figure as a test: 5 s against h = 1.25e-4 s; 0.2 % (measured 0.12 %).
+    ref = _motor_step_outputs(
+        FemPlant(
+            paper_rig,
+            step_size=1.25e-4,
+            jump_substeps=16,
+            modified_newton=False,
+            newton_tolerance=1e-8,
+        ),
+        5.0,
+    )
+    out = _motor_step_outputs(FemPlant(paper_rig), 5.0)
+    err = np.max(np.abs(out - ref), axis=0) / np.max(np.abs(ref), axis=0)
+    assert np.all(err < 2e-3), err
