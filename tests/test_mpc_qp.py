@@ -146,3 +146,15 @@ def test_constraints_active_in_the_cases() -> None:
         pb = mpc.problem
         active += bool(np.any(np.isclose(U, pb.u_min)) or np.any(np.isclose(U, pb.u_max)))
     assert active >= 3
+    # soft cases: the slack is in use (y_max binds) in most of them
+    from mpc_reference import min_slack
+
+    slack = 0
+    for seed in range(6):
+        rng = np.random.default_rng(1000 * seed + 4)
+        model, x0, r, u_prev, kw = _random_case(rng, "soft")
+        mpc = _controller(model, x0, **kw)
+        mpc.reset(u_prev)
+        mpc.step(model.C @ x0, r)
+        slack += min_slack(mpc.problem, model, x0, mpc.last.planned_inputs) > 1e-3
+    assert slack >= 3
