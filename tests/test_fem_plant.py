@@ -98,6 +98,21 @@ def test_tip_mass_frequencies_match_reduced_model(paper_rig):
     assert fem.natural_frequencies("clamped", 1)[0] < 0.9 * closed_form_clamped(rig, 1)[0]
 
 
+def test_hub_radius_moves_the_root_off_the_axis(paper_rig):
+    # Reference: the reduced model N = 8 with the same hub radius (its coupling carries the
+    # r * int phi term, E1). Tolerance 0.2 % as for the paper's rig; the clamped beam must
+    # not notice the radius at all, the free one stiffens (J grows faster than coupling).
+    rig = paper_rig.replace(hub={"radius": 0.05}, actuator={"start": 0.06}, sensor={"start": 0.06})
+    fem = FemPlant(rig)
+    model = AssumedModesModel(rig, n_modes=8)
+    for hub in ("clamped", "free"):
+        np.testing.assert_allclose(
+            fem.natural_frequencies(hub, 4), model.natural_frequencies(hub)[:4], rtol=2e-3
+        )
+    np.testing.assert_allclose(fem.beam_shape()[0], [0.05, 0.0], atol=1e-12)
+    assert fem.natural_frequencies("free", 1)[0] > 11.7  # 11.575 rad/s at radius 0
+
+
 # ---------------------------------------------------------------------------------------
 # Statics
 # ---------------------------------------------------------------------------------------
