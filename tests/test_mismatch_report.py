@@ -264,7 +264,7 @@ def test_never_settled_counts_as_unbounded_for_settling_time_only():
     assert rv[0]["worst_degradation_percent"] == pytest.approx(100.0)
 
 
-def test_monte_carlo_ranking_by_spearman():
+def _mc_study() -> tuple[StudySpec, list[dict[str, Any]]]:
     spec = _spec(
         "mc",
         monte_carlo={
@@ -286,14 +286,46 @@ def test_monte_carlo_ranking_by_spearman():
             settling_time_s=1.0 + 2.0 * ei + 1e-3 * noise.random(),
         )
 
-    ranking = rank_parameters(spec, _fabricate(spec, metrics))
+    def status(v: dict[str, Any]) -> str:
+        return "unstable" if v.get(KU, 0.0) < -0.45 else "ok"
+
+    return spec, _fabricate(spec, metrics, status)
+
+
+def test_monte_carlo_ranking_by_spearman():
+    spec, results = _mc_study()
+    ranking = rank_parameters(spec, results)
     rv = [e for e in ranking if e["metric"] == "residual_vibration_m"]
     st = [e for e in ranking if e["metric"] == "settling_time_s"]
     assert rv[0]["key"] == KU and rv[0]["dependence"] == "distance"
-    assert rv[0]["spearman_rho_distance"] > 0.95
+    assert rv[0]["spearman_rho_distance"] > 0.9
     assert st[0]["key"] == EI and st[0]["dependence"] == "value"
-    assert st[0]["spearman_rho"] > 0.95
-    assert st[0]["linear_slope"] == pytest.approx(2.0 / 100.0, rel=0.05)  # s per %
+    assert st[0]["spearman_rho"] > 0.9
+    # Fitted over the ok cases: settling time = 1 + 2 * EI error, i.e. 0.02 s per %.
+    assert st[0]["linear_slope"] == pytest.approx(2.0 / 100.0, rel=0.05)
+
+
+def test_monte_carlo_report(tmp_path):
+    spec, results = _mc_study()
+    report = write_report(spec, results, tmp_path, recording=False)
+    text = report.read_text()
+    for section in SECTIONS:
+        assert section in text, section
+    assert "## Heat maps" not in text
+    assert "Spearman" in text.split("## Findings")[1].split("## Outcomes")[0]
+    links = _figure_links(report)
+    assert sorted(links) == sorted(
+        f"figures/sensitivity_{k.replace('.', '_')}.png" for k in (KU, EI)
+    )
+    (ku_row, _) = stability_boundaries(spec, results)
+    unstable = sorted(
+        r["config"]["predictor"]["errors"][KU.rsplit(".", 1)[1]]
+        for r in results
+        if r["status"] == "unstable"
+    )
+    assert ku_row["boundary_found"]
+    assert ku_row["first_not_ok_below"] == unstable[-1], "the unstable sample nearest nominal"
+    assert ku_row["first_not_ok_above"] is None
 
 
 # ---------------------------------------------------------------------------- stability

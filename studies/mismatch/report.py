@@ -121,6 +121,7 @@ _KEY_NAMES: dict[str, tuple[str, str]] = {
     "predictor.tip_mass": ("tip mass assumed by the predictor", "kg"),
     "truth.tip_mass": ("tip mass on the truth", "kg"),
     "truth.damping_ratio": ("truth damping ratio", ""),
+    "plant": ("truth plant", ""),
     "process_modes": ("modes of the reduced truth", ""),
     "fem_elements": ("FEM elements", ""),
     "controller.kind": ("controller", ""),
@@ -1197,6 +1198,10 @@ def _heatmap_figure(
     fig.savefig(path, dpi=110)
 
 
+def _ellipsis(text: str, width: int) -> str:
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
 def _runs_figure(runs: dict[str, Any], path: Path) -> None:
     fig, axes = _figure(4, height=1.9)
     series = (
@@ -1216,7 +1221,7 @@ def _runs_figure(runs: dict[str, Any], path: Path) -> None:
                     lw=1.2,
                     color=colours.get(role),
                     ls=styles.get(role, "-"),
-                    label=f"{role}: {case_label}",
+                    label=_ellipsis(f"{role}: {case_label}", 70),
                 )
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
@@ -1514,9 +1519,11 @@ def _findings(
         if ctrl["kind"] == "mpc"
         else "the PI controller"
     )
-    truth = "FEM" if base["plant"] == "fem" else f"reduced {base['process_modes']}-mode"
+    truth = "FEM truth" if base["plant"] == "fem" else f"reduced {base['process_modes']}-mode truth"
+    if "plant" in spec.varied_keys:
+        truth = "reduced and FEM truths"
     out = [
-        f"On the {truth} truth, {who} was run in {len(rows)} case(s): {counts.get('ok', 0)} ok, "
+        f"On the {truth}, {who} was run in {len(rows)} case(s): {counts.get('ok', 0)} ok, "
         f"{counts.get('unstable', 0)} unstable, {counts.get('failed', 0)} failed."
     ]
     if not rows:
@@ -1630,8 +1637,16 @@ def write_report(
 
     Notes
     -----
-    The methods (slices, ranking, stability boundary, best and worst) are described in
-    this module's docstring and in the report's text.
+    ``report.md`` holds, in order: the title and description; the setup (truth, nominal
+    predictor, controller, manoeuvre); what varied (values or distributions, nominal
+    values); the findings, a paragraph generated from the results with numbers; the
+    outcomes (ok / unstable / failed counts, grouped reasons, never-settled count); the
+    case table (varied values, status, the study's metrics plus rise time, overshoot and
+    peak voltages, lengths in mm); sensitivity plots; heat maps (two-parameter grids);
+    the ranking; the stability boundary; the best, nominal and worst cases with their
+    time histories and the recording. The methods (slices, ranking, stability boundary,
+    best and worst) are described in this module's docstring and in the report's text.
+    Existing ``figures/*.png`` are replaced.
     """
     out = Path(out_dir)
     figures = out / "figures"
@@ -1762,6 +1777,12 @@ def write_report(
                 md += [f"![{_metric_header(metric)}]({rel})", ""]
         else:
             md += ["No heat map: no case produced metrics.", ""]
+    elif len(spec.grid) > 2 or (len(spec.grid) == 2 and spec.monte_carlo):
+        md += [
+            "_Heat maps are drawn for two-parameter grids without Monte Carlo sampling only; "
+            "this study's combinations are in the case table and cases.csv._",
+            "",
+        ]
     md += ["## Ranking: which mismatch costs most", "", *_ranking_lines(spec, ranking), ""]
     md += ["## Stability boundary", ""]
     if boundaries:
