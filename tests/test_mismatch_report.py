@@ -185,6 +185,15 @@ def test_summary_recording_is_verified_by_rerun(real_study):
         timeout=60,
     )
     assert result.returncode == 0, result.stderr
+    printed = subprocess.run(
+        [cli, "rrd", "print", str(out / "summary.rrd")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert printed.returncode == 0, printed.stderr
+    for role in ("best", "nominal", "worst"):
+        assert f"/theta/{role}" in printed.stdout, role
 
 
 def test_best_and_worst_are_the_extreme_ok_cases(real_study):

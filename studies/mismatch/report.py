@@ -916,6 +916,8 @@ def _pct(value: float) -> str:
         return "n/a"
     if math.isinf(value):
         return "unbounded (inf)" if value > 0 else "-inf"
+    if value >= 900:
+        return f"{value:+.0f} % (x{1 + value / 100:.3g})"
     return f"{value:+.0f} %" if abs(value) >= 100 else f"{value:+.3g} %"
 
 
@@ -1549,7 +1551,12 @@ def _findings(
             f"{_fmt(worst.metric(rv) * 1e3, 3)} mm (worst: {worst.pretty})"
         )
         if nominal is not None and nominal.status == "ok" and nominal.metric(rv) > 0:
-            text += f", {worst.metric(rv) / nominal.metric(rv):.3g} times the nominal"
+            ratio = worst.metric(rv) / nominal.metric(rv)
+            text += (
+                f", {ratio:.3g} times the nominal"
+                if ratio < 1e3
+                else (f", {ratio:.0f} times the nominal")
+            )
         out.append(text + ".")
     for metric in RANKED_METRICS:
         entries = [e for e in ranking if e["metric"] == metric]
