@@ -488,10 +488,30 @@ def _paragraphs(
             )
         text[fig] = f"Open loop, {what}. " + "; ".join(parts) + "."
         if run == "open_loop_actuator":
+            lam = _first_flexible_eigenvalue(AssumedModesModel(setup.rig, setup.process_modes))
             text[fig] += (
-                " As the paper says, the actuator barely moves the joint; the sensor rings "
-                "at the first free-hub frequency."
+                f" The joint angle stays within "
+                f"{max(np.max(np.abs(runs[f'{k}/{run}'].theta)) for k in plants) * 1e3:.2g} "
+                "mrad: the actuator barely moves the joint, as the paper says. What rings is "
+                f"the first free-hub mode, damped by the hub friction: eigenvalue "
+                f"{lam.real:.3f} +/- {abs(lam.imag):.3f}j rad/s of the reduced process "
+                f"(damping ratio {-lam.real / abs(lam):.3f}, where the beam alone has "
+                f"{setup.rig.damping_ratio:g})."
             )
+            if len(plants) == 2:
+                tail = {
+                    k: runs[f"{k}/{run}"].signals["v_oc"][runs[f"{k}/{run}"].time > 1.0]
+                    for k in plants
+                }
+                text[fig] += (
+                    f" The mean sensor voltage after 1 s is "
+                    f"{np.mean(tail['reduced']) * 1e3:.3g} mV on the reduced process and "
+                    f"{np.mean(tail['fem']) * 1e3:.3g} mV on the FEM: the modal series of the "
+                    "sensor's slope difference converges slowly (docs/reduced_model.md), and "
+                    "the reduced process's modal damping leaves its 2nd mode ringing, which "
+                    "the FEM's stiffness-proportional damping (G7) damps "
+                    f"{w_cf[1] / w_cf[0]:.1f} times harder (omega_2 / omega_1)."
+                )
 
     for fig, keys in (
         ("fig6_joint_angle", ("settling_time_s", "overshoot_percent", "steady_state_error_rad")),
@@ -516,6 +536,14 @@ def _paragraphs(
                         f"{mpc['residual_vibration_m'] / pi['residual_vibration_m']:.3f} x."
                     )
     return text
+
+
+def _first_flexible_eigenvalue(model: AssumedModesModel) -> complex:
+    """The eigenvalue (rad/s) of the model's lowest oscillating mode, upper half plane."""
+    a, *_ = model.state_space()
+    eig = np.linalg.eigvals(a)
+    oscillating = eig[eig.imag > 1e-9]
+    return complex(oscillating[np.argmin(np.abs(oscillating))])
 
 
 def _summary_markdown(summary: dict[str, Any]) -> str:
