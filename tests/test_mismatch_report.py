@@ -367,7 +367,11 @@ def test_stability_boundary_on_known_unstable_cases(tmp_path):
 
     report = write_report(spec, results, tmp_path, recording=False)
     text = report.read_text()
-    assert "every case ok from -40 % to +20 %" in text.split("## Findings")[1]
+    findings = text.split("## Findings")[1].split("## Outcomes")[0]
+    assert (
+        "The 1-mode MPC stays stable for EI error from -40 % to +20 % (J_h error = 0 % "
+        "(nominal)); first not ok: unstable at -60 % (below), unstable at +40 % (above)."
+    ) in findings
     with (tmp_path / "stability.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert rows[0]["ok_from"] == "-0.4" and rows[0]["first_not_ok_above"] == "0.4"

@@ -1594,9 +1594,23 @@ def _findings(
             + " (worst over each parameter's range, one at a time)."
         )
     found = [b for b in boundaries if b["boundary_found"]]
-    if found:
-        out += [b["text"] for b in found]
-    elif params and counts.get("unstable", 0) == 0:
+    by_key = {p.key: p for p in params}
+    short = f"The {pred['n_modes']}-mode MPC" if ctrl["kind"] == "mpc" else "The PI controller"
+    for b in found:
+        p = by_key[b["key"]]
+        if b["method"] != "slice" or not p.ordered or b["ok_from"] is None:
+            out.append(b["text"])
+            continue
+        sides = [
+            f"{b[f'{side}_status']} at {p.format(b[f'first_not_ok_{side}'])} ({side})"
+            for side in ("below", "above")
+            if b[f"first_not_ok_{side}"] is not None
+        ]
+        out.append(
+            f"{short} stays stable for {p.name} from {p.format(b['ok_from'])} to "
+            f"{p.format(b['ok_to'])} ({b['slice']}); first not ok: " + ", ".join(sides) + "."
+        )
+    if not found and params and counts.get("unstable", 0) == 0:
         out.append("No case was unstable: no stability boundary lies inside the tested ranges.")
     if params and counts.get("unstable", 0) and not spec.monte_carlo:
         on_slices = {r.case_id for p in params for r in _slice(p, params, rows)[0]}
