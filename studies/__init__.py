@@ -1,5 +1,17 @@
 """Closed-loop studies: the plant protocol, simulation harness, metrics and reports."""
 
+from studies.harness import Controller, OpenLoop, simulate
+from studies.metrics import METRIC_UNITS, positioning_metrics
 from studies.plant import SIGNAL_UNITS, Plant
+from studies.trajectory import Trajectory
 
-__all__ = ["SIGNAL_UNITS", "Plant"]
+__all__ = [
+    "METRIC_UNITS",
+    "SIGNAL_UNITS",
+    "Controller",
+    "OpenLoop",
+    "Plant",
+    "Trajectory",
+    "positioning_metrics",
+    "simulate",
+]
