@@ -1580,19 +1580,30 @@ def _findings(
         ranked = [e for e in entries if not math.isnan(e["worst_degradation_percent"])]
         if not ranked:
             continue
+        worse = [e for e in ranked if e["worst_degradation_percent"] > 0]
+        better = [e for e in ranked if e["worst_degradation_percent"] <= 0]
         parts = []
-        for e in ranked[:3]:
+        for e in worse[:3]:
             worst_d = e["worst_degradation_percent"]
             if worst_d == math.inf:
-                why = "unstable" if e["unstable_on_slice"] else "never settles"
-                parts.append(f"the {e['parameter']} ({why} at {e['worst_at']})")
+                parts.append(f"the {e['parameter']} ({e['worst_status']} at {e['worst_at']})")
             else:
                 parts.append(f"the {e['parameter']} ({_pct(worst_d)} at {e['worst_at']})")
-        out.append(
-            f"The {name} is degraded most by "
-            + ", then ".join(parts)
-            + " (worst over each parameter's range, one at a time)."
-        )
+        if parts:
+            out.append(
+                f"The {name} is degraded most by "
+                + ", then ".join(parts)
+                + " (worst over each parameter's range, one at a time)."
+            )
+        if better:
+            names = ", ".join(f"the {e['parameter']}" for e in better)
+            least = ", ".join(
+                f"{_pct(e['worst_degradation_percent'])} at {e['worst_at']}" for e in better
+            )
+            out.append(
+                f"No tested value of {names} made the {name} worse than at its nominal "
+                f"value (smallest improvement: {least})."
+            )
     found = [b for b in boundaries if b["boundary_found"]]
     by_key = {p.key: p for p in params}
     short = f"The {pred['n_modes']}-mode MPC" if ctrl["kind"] == "mpc" else "The PI controller"
