@@ -910,6 +910,11 @@ def _fmt_metric(row: _Row, metric: str) -> str:
     return _fmt(float(value) * factor if factor != 1.0 else value)
 
 
+def _ratio(value: float) -> str:
+    """A positive ratio: 3 significant digits, whole numbers from 1000 on."""
+    return f"{value:.0f}" if value >= 1e3 else f"{value:.3g}"
+
+
 def _pct(value: float) -> str:
     """A signed percentage: ``+1902 %``, ``+44 %``, ``-3.2 %``, ``inf``."""
     if math.isnan(value):
@@ -917,7 +922,7 @@ def _pct(value: float) -> str:
     if math.isinf(value):
         return "unbounded (inf)" if value > 0 else "-inf"
     if value >= 900:
-        return f"{value:+.0f} % (x{1 + value / 100:.3g})"
+        return f"{value:+.0f} % (x{_ratio(1 + value / 100)})"
     return f"{value:+.0f} %" if abs(value) >= 100 else f"{value:+.3g} %"
 
 
@@ -1552,11 +1557,7 @@ def _findings(
         )
         if nominal is not None and nominal.status == "ok" and nominal.metric(rv) > 0:
             ratio = worst.metric(rv) / nominal.metric(rv)
-            text += (
-                f", {ratio:.3g} times the nominal"
-                if ratio < 1e3
-                else (f", {ratio:.0f} times the nominal")
-            )
+            text += f", {_ratio(ratio)} times the nominal"
         out.append(text + ".")
     for metric in RANKED_METRICS:
         entries = [e for e in ranking if e["metric"] == metric]
