@@ -480,3 +480,15 @@ def test_nan_metrics_are_written_and_marked(tmp_path):
     with (tmp_path / "cases.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert math.isnan(float(rows[-1]["settling_time_s"]))
+
+
+def test_a_rerun_that_disagrees_with_the_stored_result_is_noted(tmp_path):
+    """The summary re-runs each case; stored metrics it does not reproduce are flagged
+    (here the stored residual vibration is fabricated, 1 m, far from any real run)."""
+    spec = _spec("rerun_check")
+    results = _fabricate(spec, lambda v: _metrics(residual_vibration_m=1.0, settling_time_s=1.0))
+    report = write_report(spec, results, tmp_path, recording=True)
+    text = report.read_text()
+    assert "Note: the re-run of the nominal case gave residual vibration" in text
+    assert "against the stored 1000 mm" in text
+    assert (tmp_path / "summary.rrd").is_file()
