@@ -27,17 +27,28 @@ Definitions used throughout (and stated in the report's text):
   unstable case, or an ok case whose metric is NaN (never settled), counts as an
   unbounded degradation. Parameters are sorted by their worst degradation over the range,
   unbounded first (ties broken by how many cases were unbounded, then by the worst
-  finite degradation). *Monte Carlo* studies: Spearman's rank correlation between the
-  parameter's samples and the metric over all non-failed cases (unstable and NaN counted
-  as worse than every finite value), sorted by ``|rho|``; with the least-squares slope
-  over the ok, finite cases as a linear sensitivity.
+  finite degradation); when P's nominal value is not on the slice, the reference is the
+  nominal case and the report says so. *Monte Carlo* studies (and grids crossed with
+  one): Spearman's rank correlation of the metric with the parameter's value (``rho``)
+  and with its distance from nominal (``rho_d``, for effects where both signs hurt), over
+  all non-failed cases (unstable and NaN counted as worse than every finite value),
+  sorted by ``max(|rho|, |rho_d|)``; with the least-squares slope over the ok, finite
+  cases against whichever ranked it, as a linear sensitivity. Categorical parameters are
+  not ranked there.
 * *Stability boundary* (grid): along P's slice, from P's nominal value outwards, the
   largest interval of tested values over which every case was ok, and the first value on
   each side that was not (unstable or failed). Categorical parameters list the values that
   were ok and those that were not. Monte Carlo: the unstable samples closest to nominal on
   each side (a marginal statement: the other parameters vary too).
 * *Best* and *worst* cases: the ok cases with the smallest and the largest residual
-  vibration (``residual_vibration_m``, RMS tip deflection over the last second).
+  vibration (``residual_vibration_m``, RMS tip deflection over the last second). They are
+  re-run (a case is a pure function of its configuration) for ``summary.rrd``, whose runs
+  are named ``best``, ``nominal`` and ``worst`` (one key part each: the recording colours
+  runs by their last key part, so ``best/mpc`` etc. would all get the MPC colour); a
+  re-run whose residual vibration differs from the stored one by more than 1e-6
+  (relative) is noted in the report.
+* A grid point equal to the nominal configuration shares its ``case_id``; the report
+  lists each distinct case once.
 """
 
 from __future__ import annotations
