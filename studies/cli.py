@@ -100,9 +100,10 @@ def _mismatch(args: argparse.Namespace) -> int:
     )
     report = write_report(spec, results, out, recording=not args.no_recording)
     if not args.quiet:
-        counts = {s: sum(r["status"] == s for r in results) for s in ("ok", "unstable", "failed")}
+        distinct = list({r["case_id"]: r for r in results}.values())
+        counts = {s: sum(r["status"] == s for r in distinct) for s in ("ok", "unstable", "failed")}
         print(
-            f"{len(results)} cases: {counts['ok']} ok, {counts['unstable']} unstable, "
+            f"{len(distinct)} cases: {counts['ok']} ok, {counts['unstable']} unstable, "
             f"{counts['failed']} failed; report: {report}",
             file=sys.stderr,
         )

@@ -300,3 +300,26 @@ def test_shipped_studies_are_valid() -> None:
         spec = load_study(path)
         cases = spec.validate_cases()
         assert len(cases) >= 2 and math.isfinite(len(cases))
+
+
+def test_a_study_without_variations_has_one_case(tmp_path) -> None:
+    spec = study_from_dict({"name": "single", "plant": "reduced"})
+    assert [c.label for c in spec.cases()] == ["nominal"]
+
+
+def test_results_of_other_code_are_recomputed(tmp_path) -> None:
+    spec = load_study(_study(tmp_path, TINY))
+    out = tmp_path / "out"
+    run_study(spec, out, workers=1, progress=False)
+    stale = out / "cases" / f"{spec.cases()[1].case_id}.json"
+    data = json.loads(stale.read_text())
+    data["code"] = "000000000000"
+    stale.write_text(json.dumps(data))
+    seen = []
+
+    def executor(configs):
+        seen.extend(configs)
+        return (run_case(c) for c in configs)
+
+    run_study(spec, out, executor=executor, progress=False)
+    assert [case_id(c) for c in seen] == [spec.cases()[1].case_id]

@@ -2,13 +2,15 @@
 
 Each finished case is written at once to ``<out>/cases/<case_id>.json`` (atomically:
 a temporary file renamed into place) and a line is appended to ``<out>/log.jsonl``. A
-re-run skips every case whose file exists, so an interrupted study loses only the cases
-that were in flight. A case that raises is recorded as ``failed`` with its error and the
+re-run skips every case whose file exists and was computed by the same code (the
+:func:`code_fingerprint` of the packages), so an interrupted study loses only the cases that
+were in flight, and a study re-run after a code change is recomputed. A case that raises is recorded as ``failed`` with its error and the
 sweep goes on.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import multiprocessing
 import os
@@ -31,6 +33,21 @@ _SINGLE_THREAD_ENV = {
     "OPENBLAS_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
 }
+
+
+def code_fingerprint() -> str:
+    """12 hex digits of the SHA-1 of every source file of the four packages.
+
+    Stored with each result: a case computed by other code is computed again on resume,
+    so a study never mixes results of two versions of the models or the controller.
+    """
+    root = Path(__file__).resolve().parents[2]
+    digest = hashlib.sha1()
+    for package in ("fem_plant", "reduced_model", "mpc", "studies"):
+        for path in sorted((root / package).rglob("*.py")):
+            digest.update(path.relative_to(root).as_posix().encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
 
 
 def run_case_safely(config: dict[str, Any]) -> dict[str, Any]:
@@ -83,11 +100,11 @@ class _Progress:
         )
 
 
-def _write_result(out: Path, result: dict[str, Any], label: str, where: str) -> None:
+def _write_result(out: Path, result: dict[str, Any], label: str, where: str, code: str) -> None:
     cases_dir = out / "cases"
     final = cases_dir / f"{result['case_id']}.json"
     tmp = cases_dir / f".{result['case_id']}.{os.getpid()}.tmp"
-    result = dict(result, label=label)
+    result = dict(result, label=label, code=code)
     tmp.write_text(json.dumps(result, indent=1, default=float))
     os.replace(tmp, final)
     with (out / "log.jsonl").open("a") as log:
@@ -196,7 +213,8 @@ def run_study(
     for case in cases:
         by_id.setdefault(case.case_id, case)
     unique = list(by_id.values())
-    todo = [c for c in unique if not (out / "cases" / f"{c.case_id}.json").exists()]
+    code = code_fingerprint()
+    todo = [c for c in unique if not _done(out / "cases" / f"{c.case_id}.json", code)]
     bar = _Progress(len(unique), len(unique) - len(todo), progress, stream)
     configs = [c.config for c in todo]
     scheduler = scheduler or spec.scheduler
@@ -211,9 +229,17 @@ def run_study(
         results, where = _local(configs, min(n, max(len(configs), 1))), f"local:{n}"
     if todo:
         for result in results:
-            _write_result(out, result, by_id[result["case_id"]].label, where)
+            _write_result(out, result, by_id[result["case_id"]].label, where, code)
             bar.update(result["status"])
     return load_results(out, cases)
+
+
+def _done(path: Path, code: str) -> bool:
+    """A stored result of this code exists (an unreadable file counts as not done)."""
+    try:
+        return json.loads(path.read_text()).get("code") == code
+    except (FileNotFoundError, json.JSONDecodeError):
+        return False
 
 
 def load_results(out_dir: str | Path, cases: list[Case]) -> list[dict[str, Any]]:

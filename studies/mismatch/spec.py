@@ -133,7 +133,7 @@ class StudySpec:
             errors = config["predictor"]["errors"]
             config["predictor"]["errors"] = {k: v for k, v in errors.items() if v != 0}
             cid = case_id(config)
-            if cid in seen:
+            if cid in seen or (out and not variation):
                 continue  # a repeated grid point (the nominal may recur once, see above)
             if variation:
                 seen.add(cid)
