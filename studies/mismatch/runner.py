@@ -4,8 +4,8 @@ Each finished case is written at once to ``<out>/cases/<case_id>.json`` (atomica
 a temporary file renamed into place) and a line is appended to ``<out>/log.jsonl``. A
 re-run skips every case whose file exists and was computed by the same code (the
 :func:`code_fingerprint` of the packages), so an interrupted study loses only the cases that
-were in flight, and a study re-run after a code change is recomputed. A case that raises is recorded as ``failed`` with its error and the
-sweep goes on.
+were in flight, and a study re-run after a code change is recomputed. A case that raises
+is recorded as ``failed`` with its error and the sweep goes on.
 """
 
 from __future__ import annotations
