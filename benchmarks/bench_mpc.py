@@ -132,7 +132,6 @@ def bench_proxsuite(
     times = np.zeros(n)
     iters = np.zeros(n, dtype=int)
     zw = np.zeros(nz)
-    dual = np.zeros(n_in)
     for k in range(n):
         g[:] = data["g"][k]
         t0 = time.perf_counter_ns()
@@ -143,7 +142,7 @@ def bench_proxsuite(
         else:
             qp.update(g=g)
         if guess == "shifted" and k > 0:
-            qp.solve(zw, None, dual if n_in else None)
+            qp.solve(zw, None, None)
         else:
             qp.solve()
         times[k] = (time.perf_counter_ns() - t0) * 1e-3
@@ -153,8 +152,6 @@ def bench_proxsuite(
         zw[: mnu - nu] = x[nu:mnu]
         zw[mnu - nu : mnu] = x[mnu - nu : mnu]
         zw[mnu:] = x[mnu:]
-        if n_in:
-            dual[:] = qp.results.z[:n_in]
     return sols, times, iters
 
 

@@ -108,8 +108,8 @@ class LinearMPC:
         ProxSuite iteration limit per solve. Default :data:`mpc.defaults.MAX_ITER`.
     initial_guess : {"shifted", "equality", "cold"}, optional
         How each solve starts. ``"shifted"`` (default): ProxSuite's WARM_START from the
-        previous plan shifted by one step (last input repeated) and the previous duals of
-        the general rows. ``"equality"``: ProxSuite's EQUALITY_CONSTRAINED_INITIAL_GUESS
+        previous plan shifted by one step (last input repeated), primal only (see the
+        note in ``step``). ``"equality"``: ProxSuite's EQUALITY_CONSTRAINED_INITIAL_GUESS
         (for a box-only QP the unconstrained minimizer). ``"cold"``: NO_INITIAL_GUESS.
         The benchmark (``benchmarks/bench_mpc.py``) compares them.
 
@@ -118,6 +118,10 @@ class LinearMPC:
     MPCError
         Naming the argument, for any invalid argument (see :class:`mpc.MPCProblem`).
     """
+
+    #: None (default): input bounds through ProxSuite's box interface; False: as general
+    #: rows instead (kept for the benchmark's comparison).
+    _BOX_WITH_ROWS: bool | None = None
 
     def __init__(
         self,
@@ -193,36 +197,53 @@ class LinearMPC:
         pb = self.problem
         self._nu, self._ny, self._p, self._m = nu, ny, pb.p, pb.m
         self._nx = self.estimator.A.shape[0]
-        self._nz, self._n_in = q.nz, q.n_in
         self._mnu = pb.m * nu
-        # ProxSuite dense workspace, box interface for the (constant) input bounds
-        self._qp = proxqp.dense.QP(q.nz, 0, q.n_in, True)
+        nz = q.nz
+        nxu = self._nx + nu
+        # The input bounds are constant: ProxSuite's box interface (or, for comparison, rows).
+        self._box = True if self._BOX_WITH_ROWS is None else self._BOX_WITH_ROWS
+        if self._box or q.n_in == 0:
+            G_in, lo0, hi0 = q.G_in, q.in_lo0, q.in_hi0
+            lo_w = np.hstack([q.in_lo_x, q.in_lo_u])
+            hi_w = np.hstack([q.in_hi_x, q.in_hi_u])
+        else:
+            G_in = np.vstack([np.eye(nz), q.G_in])
+            lo0 = np.concatenate([q.l_box, q.in_lo0])
+            hi0 = np.concatenate([q.u_box, q.in_hi0])
+            lo_w = np.vstack([np.zeros((nz, nxu)), np.hstack([q.in_lo_x, q.in_lo_u])])
+            hi_w = np.vstack([np.zeros((nz, nxu)), np.hstack([q.in_hi_x, q.in_hi_u])])
+        self._nz, self._n_in = nz, G_in.shape[0]
+        self._qp = proxqp.dense.QP(nz, 0, self._n_in, self._box)
         st = self._qp.settings
         st.eps_abs = eps_abs
         st.eps_rel = float(eps_rel)
         st.max_iter = max_iter
         st.initial_guess = guesses[initial_guess]
         st.verbose = False
+        # The QP is feasible by construction (a non-empty box, rate bounds that admit a zero
+        # move, slack on the output bounds), so an infeasibility verdict is always false;
+        # ProxSuite 0.8's default certificate tolerance (1e-4) gave such false verdicts on
+        # warm-started rate-bounded and soft-bounded QPs
+        # (tests/test_mpc_qp.py::test_warm_started_steps_match_brute_force).
+        st.eps_primal_inf = 0.0
         self._g = np.array(q.g0)
-        self._lo = np.array(q.in_lo0)
-        self._hi = np.array(q.in_hi0)
-        if q.n_in:
-            self._qp.init(q.H, self._g, None, None, q.G_in, self._lo, self._hi, q.l_box, q.u_box)
+        self._lo = np.array(lo0)
+        self._hi = np.array(hi0)
+        G = G_in if self._n_in else None
+        lo = self._lo if self._n_in else None
+        hi = self._hi if self._n_in else None
+        if self._box:
+            self._qp.init(q.H, self._g, None, None, G, lo, hi, q.l_box, q.u_box)
         else:
-            self._qp.init(q.H, self._g, None, None, None, None, None, q.l_box, q.u_box)
+            self._qp.init(q.H, self._g, None, None, G, lo, hi)
         # hot-loop buffers
         self._w = np.zeros(self._nx + nu + ny)
         self._wx = self._w[: self._nx + nu]
-        self._in_lo_w = frozen(np.hstack([q.in_lo_x, q.in_lo_u]))
-        self._in_hi_w = frozen(np.hstack([q.in_hi_x, q.in_hi_u]))
+        self._in_lo_w = frozen(lo_w)
+        self._in_hi_w = frozen(hi_w)
         self._has_g0 = bool(np.any(q.g0 != 0.0))
-        self._preview = np.zeros(pb.p * ny)
         self._z = np.zeros(q.nz)  # current plan (scaled)
         self._z_ws = np.zeros(q.nz)  # warm start
-        self._y_ws = np.zeros(0)
-        self._dual_ws = np.zeros(q.n_in)  # duals of the general rows (box duals not accepted)
-        # ProxSuite 0.8 segfaults on a zero-length warm-start vector: pass None instead
-        self._dual_arg = self._dual_ws if q.n_in else None
         self._su = frozen(np.array(pb.input_scale))
         self._u_min = pb.u_min
         self._u_max = pb.u_max
@@ -234,8 +255,8 @@ class LinearMPC:
         self._G_xu = frozen(np.hstack([q.G_x, q.G_u]))
         self._G_R = q.G_R
         self._g0 = q.g0
-        self._in_lo0 = q.in_lo0
-        self._in_hi0 = q.in_hi0
+        self._in_lo0 = frozen(np.array(lo0))
+        self._in_hi0 = frozen(np.array(hi0))
         self._use_ws = False
         self._rate = self.problem.has_rate_bounds
         self._status = proxqp.PROXQP_NOT_RUN
@@ -280,7 +301,9 @@ class LinearMPC:
         if self._nz > self._mnu:
             self._z[self._mnu :] = 0.0
         self._z_ws[:] = self._z
-        self._dual_ws[:] = 0.0
+        # the first solve after a reset is not warm started: ProxSuite 0.8 given a warm
+        # start before any solve of the workspace hit its iteration limit (2.6 s) on a
+        # rate-bounded test QP
         self._use_ws = False
         self._status = proxqp.PROXQP_NOT_RUN
         self._solved = False
@@ -353,7 +376,10 @@ class LinearMPC:
         else:
             qp.update(g=g)
         if self._use_ws:
-            qp.solve(self._z_ws, None, self._dual_arg)
+            # primal warm start only: ProxSuite 0.8 (dense, box interface) given inequality
+            # duals, even zeros, failed with MAX_ITER / PRIMAL_INFEASIBLE on feasible
+            # rate-bounded QPs; a zero-length vector segfaults
+            qp.solve(self._z_ws, None, None)
         else:
             qp.solve()
         te = perf_counter_ns()
@@ -374,8 +400,6 @@ class LinearMPC:
                 np.clip(u, self._u_km1 + self._du_min, self._u_km1 + self._du_max, out=u)
             np.minimum(u, self._u_max, out=u)
             np.maximum(u, self._u_min, out=u)
-            if self._n_in:
-                self._dual_ws[:] = res.z[: self._n_in]
             self._solved = True
         else:
             u = self._fallback()
@@ -389,8 +413,7 @@ class LinearMPC:
         zw[mnu - nu : mnu] = z[mnu - nu : mnu]
         if self._nz > mnu:
             zw[mnu:] = z[mnu:]
-        if self.warm_start and not self._use_ws:
-            self._use_ws = True
+        self._use_ws = self.warm_start
         self._k += 1
         self._step_us = (perf_counter_ns() - t0) * 1e-3
         return u
@@ -406,8 +429,6 @@ class LinearMPC:
         np.clip(u, self._u_prev + self._du_min, self._u_prev + self._du_max, out=u)
         np.clip(u, self._u_min, self._u_max, out=u)
         z[:nu] = u / self._su
-        if self._n_in:
-            self._dual_ws[:] = 0.0
         return u
 
     def last_qp(self) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -158,3 +158,35 @@ def test_constraints_active_in_the_cases() -> None:
         mpc.step(model.C @ x0, r)
         slack += min_slack(mpc.problem, model, x0, mpc.last.planned_inputs) > 1e-3
     assert slack >= 3
+
+
+@pytest.mark.parametrize("kind", ["box", "rate", "soft"])
+def test_warm_started_steps_match_brute_force(kind: str) -> None:
+    """Ten closed-loop steps on a random model (the model is the plant, full-state
+    feedback), each warm started from the shifted plan: every solve succeeds and matches
+    the brute-force optimum of its QP (1e-6 relative in cost). This is the test that caught
+    ProxSuite failing when given inequality duals as a warm start."""
+    rng = np.random.default_rng(77 + len(kind))
+    model, x0, r, u_prev, kw = _random_case(rng, kind)
+    state = {"x": x0.copy()}
+    mpc = LinearMPC(model, estimator=FullStateEstimator(model, lambda: state["x"]), **kw)
+    mpc.reset(u_prev)
+    pb = mpc.problem
+    R = np.tile(r, (pb.p, 1))
+    for _ in range(10):
+        x = state["x"].copy()
+        u = mpc.step(model.C @ x, r)
+        rec = mpc.last
+        assert rec.solved, rec.status
+        _, J_ref = brute_force_plan(pb, model, x, u_prev, R)
+        eps = 0.0
+        if kind == "soft":
+            from mpc_reference import min_slack
+
+            eps = min_slack(pb, model, x, rec.planned_inputs)
+        J = cost(pb, model, x, u_prev, R, rec.planned_inputs, eps)
+        assert J == pytest.approx(J_ref, rel=1e-6)
+        assert np.all(u >= u_prev + pb.du_min) and np.all(u <= u_prev + pb.du_max)
+        assert np.all(u >= pb.u_min) and np.all(u <= pb.u_max)
+        state["x"] = model.A @ x + model.B @ u
+        u_prev = u
