@@ -130,6 +130,12 @@ def test_step_record(predictor) -> None:
     np.testing.assert_array_equal(rec.planned_inputs[0], u)
     np.testing.assert_allclose(rec.planned_moves[0], u)  # from u(-1) = 0
     np.testing.assert_allclose(np.cumsum(rec.planned_moves, axis=0), rec.planned_inputs)
+    # the predicted outputs are the estimator's model stepped from x_hat under the plan
+    est = mpc.estimator
+    x = rec.x_hat.copy()
+    for i in range(70):
+        x = est.A @ x + est.B @ rec.planned_inputs[min(i, 4)]
+        np.testing.assert_allclose(rec.predicted_outputs[i], est.C @ x, rtol=1e-9, atol=1e-12)
     # the record is a copy: a later step does not change it
     before = rec.planned_inputs.copy()
     mpc.step(np.zeros(2), r)

@@ -19,7 +19,8 @@ def _controller(model, x0, **kw):
     return LinearMPC(model, estimator=est, **kw)
 
 
-def test_unconstrained_first_move_is_least_squares() -> None:
+@pytest.mark.parametrize("preview", [False, True])
+def test_unconstrained_first_move_is_least_squares(preview: bool) -> None:
     """First move = least-squares solution, relative 1e-8.
 
     The least-squares problem is stacked from simulated unit responses. eps_abs = 1e-12
@@ -48,9 +49,10 @@ def test_unconstrained_first_move_is_least_squares() -> None:
     )
     mpc = _controller(model, x0, **kw)
     mpc.reset(u_prev)
-    u = mpc.step(model.C @ x0, r)
+    # a preview r(k+1..k+p) that varies along the horizon checks the time alignment
+    R = rng.standard_normal((p, 2)) if preview else np.tile(r, (p, 1))
+    u = mpc.step(model.C @ x0, R if preview else r)
     pb = mpc.problem
-    R = np.tile(r, (p, 1))
 
     # residual(U) = A U - b, affine in U: columns from unit plans
     def residual(U: np.ndarray) -> np.ndarray:
