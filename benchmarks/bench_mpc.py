@@ -49,6 +49,7 @@ def closed_loop(ctrl: LinearMPC, plant: LinearPlant, steps: int) -> dict[str, np
         "u": np.zeros((steps, ctrl.qp_data.n_in)),
         "z": np.zeros((steps, nz)),
         "solved": np.zeros(steps, dtype=bool),
+        "relaxed": np.zeros(steps, dtype=bool),
     }
     gc.disable()
     try:
@@ -60,6 +61,7 @@ def closed_loop(ctrl: LinearMPC, plant: LinearPlant, steps: int) -> dict[str, np
             out["solve_us"][k] = rec.solve_time_us
             out["iter"][k] = rec.iterations
             out["solved"][k] = rec.solved
+            out["relaxed"][k] = rec.relaxed
             out["g"][k], out["l"][k], out["u"][k] = ctrl.last_qp()
             out["z"][k] = ctrl._z  # the scaled plan (benchmark-only peek)
     finally:
@@ -334,7 +336,10 @@ def main() -> None:
     print("\nother constraint sets, same move (LinearMPC.step, one run of 600 steps):")
     variants = {
         "rate bounds |dv_m| <= 5 V, |dv_p| <= 50 V": dict(du_min=(-5, -50), du_max=(5, 50)),
-        "soft v_theta <= set point (70 rows)": dict(y_max=(ref_v_theta(rig), np.inf)),
+        "soft v_theta <= 1.02 set point (70 rows, inactive)": dict(
+            y_max=(1.02 * ref_v_theta(rig), np.inf)
+        ),
+        "soft v_theta <= set point (70 rows, active)": dict(y_max=(ref_v_theta(rig), np.inf)),
     }
     for name, kw in variants.items():
         c = LinearMPC(predictor, **kw)
@@ -342,7 +347,8 @@ def main() -> None:
         print(
             f"  {name}: median {np.median(d['step_us']):.1f} us, p99 "
             f"{np.percentile(d['step_us'], 99):.1f} us, iterations max {d['iter'].max()}, "
-            f"failed solves {int((~d['solved']).sum())}"
+            f"failed solves {int((~d['solved']).sum())}, relaxed QP sufficed "
+            f"{int(d['relaxed'].sum())} of {steps}"
         )
 
     t_px = rows[("shifted", ctrl._qp.settings.eps_abs)][0]

@@ -48,11 +48,14 @@ class MPCStep:
     solved : bool
         True if the QP was solved and its solution used; False: fallback applied.
     iterations : int
-        ProxSuite iterations.
+        ProxSuite iterations (relaxed and full QP together).
     solve_time_us : float
         Wall time of ProxSuite's update + solve calls, microseconds.
     step_time_us : float
         Wall time of the whole step (checks, estimator, QP update, solve), microseconds.
+    relaxed : bool
+        With general rows (rate or output bounds): True if the relaxed QP (input box only)
+        already met every row, so the full QP was not solved. False otherwise.
     """
 
     u: FloatArray
@@ -65,6 +68,7 @@ class MPCStep:
     iterations: int
     solve_time_us: float
     step_time_us: float
+    relaxed: bool = False
 
 
 class LinearMPC:
@@ -236,6 +240,34 @@ class LinearMPC:
             self._qp.init(q.H, self._g, None, None, G, lo, hi, q.l_box, q.u_box)
         else:
             self._qp.init(q.H, self._g, None, None, G, lo, hi)
+        # relaxed QP (input box only) tried first when there are general rows
+        self._relaxed_used = False
+        if self._n_in:
+            mnu = self._mnu
+            self._qp_relaxed = proxqp.dense.QP(mnu, 0, 0, True)
+            rs = self._qp_relaxed.settings
+            rs.eps_abs = eps_abs
+            rs.eps_rel = float(eps_rel)
+            rs.max_iter = max_iter
+            rs.initial_guess = guesses[initial_guess]
+            rs.verbose = False
+            self._g_u = self._g[:mnu]  # a view: the relaxed QP's gradient
+            self._qp_relaxed.init(
+                np.ascontiguousarray(q.H[:mnu, :mnu]),
+                np.array(self._g_u),
+                None,
+                None,
+                None,
+                None,
+                None,
+                np.array(q.l_box[:mnu]),
+                np.array(q.u_box[:mnu]),
+            )
+            self._G_rows_u = frozen(np.ascontiguousarray(G_in[:, :mnu]))
+            self._rows = np.zeros(self._n_in)
+            self._z_relaxed = np.zeros(nz)
+            # a row met to 10 eps_abs (scaled units) counts as met
+            self._row_tol = 10.0 * eps_abs
         # hot-loop buffers
         self._w = np.zeros(self._nx + nu + ny)
         self._wx = self._w[: self._nx + nu]
@@ -244,6 +276,7 @@ class LinearMPC:
         self._has_g0 = bool(np.any(q.g0 != 0.0))
         self._z = np.zeros(q.nz)  # current plan (scaled)
         self._z_ws = np.zeros(q.nz)  # warm start
+        self._z_ws_u = self._z_ws[: self._mnu]  # its inputs part (relaxed QP), a view
         self._su = frozen(np.array(pb.input_scale))
         self._u_min = pb.u_min
         self._u_max = pb.u_max
@@ -365,31 +398,26 @@ class LinearMPC:
             np.dot(self._G_w, w, out=g)
         if self._has_g0:
             g += self._g0
-        qp = self._qp
         ts = perf_counter_ns()
         if self._n_in:
-            np.dot(self._in_lo_w, self._wx, out=self._lo)
-            self._lo += self._in_lo0
-            np.dot(self._in_hi_w, self._wx, out=self._hi)
-            self._hi += self._in_hi0
-            qp.update(g=g, l=self._lo, u=self._hi)
+            x, status, iters = self._solve_with_rows(g)
         else:
+            qp = self._qp
             qp.update(g=g)
-        if self._use_ws:
-            # primal warm start only: ProxSuite 0.8 (dense, box interface) given inequality
-            # duals, even zeros, failed with MAX_ITER / PRIMAL_INFEASIBLE on feasible
-            # rate-bounded QPs; a zero-length vector segfaults
-            qp.solve(self._z_ws, None, None)
-        else:
-            qp.solve()
+            if self._use_ws:
+                # primal warm start only (see _solve_with_rows); a zero-length dual vector
+                # segfaults ProxSuite 0.8
+                qp.solve(self._z_ws, None, None)
+            else:
+                qp.solve()
+            res = qp.results
+            x = res.x
+            status = res.info.status
+            iters = res.info.iter
         te = perf_counter_ns()
-        res = qp.results
-        info = res.info
-        status = info.status
         self._status = status
-        self._iter = info.iter
+        self._iter = iters
         self._solve_us = (te - ts) * 1e-3
-        x = res.x
         z = self._z
         self._u_km1[:] = self._u_prev
         if status == _SOLVED and isfinite(x.dot(x)):
@@ -417,6 +445,48 @@ class LinearMPC:
         self._k += 1
         self._step_us = (perf_counter_ns() - t0) * 1e-3
         return u
+
+    def _solve_with_rows(self, g: FloatArray) -> tuple[FloatArray, object, int]:
+        """Solve a QP with general rows (rate or output bounds); return (z, status, iters).
+
+        First the relaxed QP (the input box only, slack 0): if its solution meets every row,
+        it is the optimum of the full QP too (the full QP only adds constraints, and a zero
+        slack costs nothing), which is exact and much cheaper while the rows are inactive.
+        Otherwise the full QP is solved.
+        """
+        np.dot(self._in_lo_w, self._wx, out=self._lo)
+        self._lo += self._in_lo0
+        np.dot(self._in_hi_w, self._wx, out=self._hi)
+        self._hi += self._in_hi0
+        rq = self._qp_relaxed
+        rq.update(g=self._g_u)
+        if self._use_ws:
+            rq.solve(self._z_ws_u, None, None)
+        else:
+            rq.solve()
+        res = rq.results
+        x = res.x
+        iters = res.info.iter
+        if res.info.status == _SOLVED and isfinite(x.dot(x)):
+            rows = self._rows
+            np.dot(self._G_rows_u, x, out=rows)
+            tol = self._row_tol
+            if (rows >= self._lo - tol).all() and (rows <= self._hi + tol).all():
+                self._z_relaxed[: self._mnu] = x
+                self._relaxed_used = True
+                return self._z_relaxed, _SOLVED, iters
+        self._relaxed_used = False
+        qp = self._qp
+        qp.update(g=g, l=self._lo, u=self._hi)
+        if self._use_ws:
+            # primal warm start only: ProxSuite 0.8 (dense, box interface) given inequality
+            # duals, even zeros, failed with MAX_ITER / PRIMAL_INFEASIBLE on feasible
+            # rate-bounded QPs
+            qp.solve(self._z_ws, None, None)
+        else:
+            qp.solve()
+        res = qp.results
+        return res.x, res.info.status, iters + res.info.iter
 
     def _fallback(self) -> FloatArray:
         """After a failed solve: the next input of the previous plan (or hold u), in bounds."""
@@ -466,6 +536,7 @@ class LinearMPC:
             iterations=int(self._iter),
             solve_time_us=self._solve_us,
             step_time_us=self._step_us,
+            relaxed=self._relaxed_used,
         )
 
 

@@ -175,11 +175,13 @@ def test_warm_started_steps_match_brute_force(kind: str) -> None:
     mpc.reset(u_prev)
     pb = mpc.problem
     R = np.tile(r, (pb.p, 1))
+    relaxed = []
     for _ in range(10):
         x = state["x"].copy()
         u = mpc.step(model.C @ x, r)
         rec = mpc.last
         assert rec.solved, rec.status
+        relaxed.append(rec.relaxed)
         _, J_ref = brute_force_plan(pb, model, x, u_prev, R)
         eps = 0.0
         if kind == "soft":
@@ -192,3 +194,7 @@ def test_warm_started_steps_match_brute_force(kind: str) -> None:
         assert np.all(u >= pb.u_min) and np.all(u <= pb.u_max)
         state["x"] = model.A @ x + model.B @ u
         u_prev = u
+    if kind == "rate":  # both paths: rows active (full QP) and inactive (relaxed QP)
+        assert any(relaxed) and not all(relaxed)
+    if kind == "soft":
+        assert not any(relaxed)  # the bound binds at every step here
