@@ -28,7 +28,7 @@ from mpc.problem import MPCProblem
 __all__ = ["CondensedQP", "build_condensed_qp"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CondensedQP:
     """Constant data of the condensed QP and the affine maps of its per-step data.
 

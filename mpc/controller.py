@@ -27,7 +27,7 @@ __all__ = ["LinearMPC", "MPCStep"]
 _SOLVED = proxqp.PROXQP_SOLVED
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MPCStep:
     """Record of one controller step (copies; safe to keep).
 

@@ -53,8 +53,8 @@ INPUT_SCALE = (100.0, 400.0)
 #: residual vibration.
 OUTPUT_SCALE = (0.3958, 0.03)
 
-#: Output weights on scaled outputs (v_theta, v_oc): the paper's unit diagonal W_y (36).
-OUTPUT_WEIGHTS = (1.0, 1.0)
+#: Output weights on scaled outputs, every output: the paper's unit diagonal W_y (36).
+OUTPUT_WEIGHTS = 1.0
 #: Move-suppression weights on scaled moves (v_m, v_p). From the same sweep: 0.1 to 1 on
 #: either input changes the paper scenario little; a piezo weight of 0.03 lets the piezo
 #: loop react to the unmodelled modes 2 to 4 in v_oc and destabilised it, so 0.3 keeps a

@@ -72,7 +72,7 @@ def symmetric_optimum(K: float, tau: float, a: float = defaults.PI_SO_RATIO) -> 
     return kp, kp / (a * a * tau)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PIStep:
     """Record of one PI step.
 

@@ -17,7 +17,7 @@ from mpc._checks import FloatArray, frozen
 __all__ = ["PredictionMatrices", "blocking_matrix", "prediction_matrices"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PredictionMatrices:
     """Condensed prediction ``Y = Phi x + Psi U`` over p steps with m blocked moves.
 

@@ -18,7 +18,7 @@ from mpc.errors import MPCError
 __all__ = ["MPCProblem"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MPCProblem:
     """Horizons, weights, bounds and scale factors of the linear MPC (cost (35)).
 
