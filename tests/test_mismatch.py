@@ -323,3 +323,25 @@ def test_results_of_other_code_are_recomputed(tmp_path) -> None:
 
     run_study(spec, out, executor=executor, progress=False)
     assert [case_id(c) for c in seen] == [spec.cases()[1].case_id]
+
+
+def test_sustained_oscillation_is_classified_unstable() -> None:
+    # The predictor believes the motor 10 times weaker than it is: the loop does not
+    # diverge (the amplifier limits hold it) but keeps oscillating at ~0.1 L (criterion 5).
+    # A 40 % EI error, by contrast, leaves a decaying residual: ok.
+    def outcome(errors: dict) -> dict:
+        spec = study_from_dict(
+            {
+                "name": "limit_cycle",
+                "plant": "reduced",
+                "manoeuvre": {"duration": 4.0},
+                "predictor": {"errors": errors},
+            }
+        )
+        return run_case(spec.cases()[0].config)
+
+    cycle = outcome({"torque_constant": -0.9})
+    assert cycle["status"] == "unstable"
+    assert cycle["reason"].startswith("sustained oscillation (limit cycle)")
+    assert cycle["metrics"]["residual_vibration_m"] > 0.01
+    assert outcome({"bending_stiffness": 0.4})["status"] == "ok"

@@ -27,7 +27,11 @@ Instability criteria (bounded-time; the run is stopped as soon as one holds):
 3. ``|w(L)| > 0.3 L`` (far outside the small-deflection regime any predictor assumes);
 
 and, on a completed run, 4. a growing oscillation: the RMS tip deflection over the last
-second exceeds 1.5 times that of the second before and 1 mm.
+second exceeds 1.5 times that of the second before and 1 mm; 5. a sustained oscillation
+(a limit cycle the amplifier limits hold up): the RMS tip deflection over the last second
+exceeds 1 % of L and at least 0.8 times that of the second before. For comparison, the
+slowest-decaying mode of the paper's rig with the hub free loses 61 % of its amplitude per
+second (eigenvalue -0.95 +/- 11.2j rad/s), so a stable loop is far from criterion 5.
 """
 
 from __future__ import annotations
@@ -250,7 +254,8 @@ def _divergence_monitor(theta_ref: float, beam_length: float) -> Any:
     return monitor
 
 
-def _growing_oscillation(traj: Trajectory) -> str | None:
+def _oscillation_verdict(traj: Trajectory, beam_length: float) -> str | None:
+    """Criteria 4 and 5 on a completed run: a growing or a sustained oscillation."""
     t, tip = traj.time, traj.tip_deflection
     if t[-1] < 2.0:
         return None
@@ -258,11 +263,13 @@ def _growing_oscillation(traj: Trajectory) -> str | None:
     before = tip[(t > t[-1] - 2.0) & (t <= t[-1] - 1.0)]
     rms_last = float(np.sqrt(np.mean(last**2)))
     rms_before = float(np.sqrt(np.mean(before**2)))
+    compared = (
+        f"tip RMS {rms_last:.3g} m over the last second vs {rms_before:.3g} m the second before"
+    )
     if rms_last > 1e-3 and rms_last > 1.5 * rms_before:
-        return (
-            f"growing oscillation: tip RMS {rms_last:.3g} m over the last second vs "
-            f"{rms_before:.3g} m the second before"
-        )
+        return f"growing oscillation: {compared}"
+    if rms_last > 0.01 * beam_length and rms_last >= 0.8 * rms_before:
+        return f"sustained oscillation (limit cycle): {compared}"
     return None
 
 
@@ -311,9 +318,9 @@ def run_case(
         status = "unstable" if "diverged" in traj.error else "failed"
         reason = traj.error
     else:
-        growing = _growing_oscillation(traj)
-        if growing:
-            status, reason = "unstable", growing
+        verdict = _oscillation_verdict(traj, truth.beam.length)
+        if verdict:
+            status, reason = "unstable", verdict
     metrics = None
     if traj.time.size >= 2:
         metrics = positioning_metrics(traj, built["theta_ref"], truth.amplifier)

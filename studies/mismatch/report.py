@@ -1777,7 +1777,8 @@ def write_report(
     md += [
         "Status: ok (completed, not diverging), unstable (a divergence criterion of "
         "`studies.mismatch.case` held: non-finite signal, hub run-away, tip deflection beyond "
-        "0.3 L, or a growing oscillation), failed (the plant or controller raised).",
+        "0.3 L, a growing oscillation, or a sustained one above 1 % of L), failed (the plant "
+        "or controller raised).",
         "",
     ]
     md += ["## Cases", ""]
