@@ -9,13 +9,13 @@ one sample of computational delay is not modelled (as in the paper's simulation)
 
 from __future__ import annotations
 
-import math
 import time as _time
 from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
 
+from reduced_model.discrete import check_time_step
 from studies.plant import Plant
 from studies.trajectory import Trajectory
 
@@ -57,16 +57,6 @@ class OpenLoop:
         u = np.asarray(self._u_of_t(self._k * self._Ts), dtype=float)
         self._k += 1
         return u
-
-
-def _check_positive(name: str, value: float) -> float:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, int | float)
-        or not (math.isfinite(value) and value > 0)
-    ):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return float(value)
 
 
 def simulate(
@@ -129,8 +119,8 @@ def simulate(
         If the plant or the controller raises mid-run, the trajectory holds everything up
         to the failure and ``error`` says where (time) and why; nothing is lost.
     """
-    Ts = _check_positive("Ts", Ts)
-    duration = _check_positive("duration", duration)
+    Ts = check_time_step("Ts", Ts)
+    duration = check_time_step("duration", duration)
     if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
     n_samples = round(duration / Ts)
@@ -139,7 +129,7 @@ def simulate(
             f"duration must be a whole number of samples of Ts = {Ts} s, got {duration!r} s"
         )
     if shape_interval is not None:
-        shape_interval = _check_positive("shape_interval", shape_interval)
+        shape_interval = check_time_step("shape_interval", shape_interval)
         if not hasattr(plant, "beam_shape"):
             raise ValueError("shape_interval needs a plant with beam_shape()")
     if isinstance(preview, bool) or not isinstance(preview, int) or preview < 0:
