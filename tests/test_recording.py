@@ -21,11 +21,9 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from fem_plant.rig import RigSpec
+from studies.beam_drawing import arc_length, patch_lines, points_along
 from studies.recording import (
     SERIES,
-    arc_length,
-    patch_lines,
-    points_along,
     recording_blueprint,
     run_colour,
     write_recording,
