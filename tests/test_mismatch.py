@@ -54,8 +54,8 @@ def _comparable(result: dict) -> dict:
 def _assert_same_results(a: list[dict], b: list[dict]) -> None:
     """Case for case: same identity and status, metrics equal to 1e-9 relative.
 
-    Not bitwise: the same arithmetic can round differently in its last bits (vectorised
-    kernels depend on memory alignment); measured differences 1e-16 to 1e-13 relative.
+    Not bitwise: ProxSuite's warm-started solve differs in the last bits between solver
+    objects given the same inputs; measured metric differences up to 2e-10 relative.
     """
     assert len(a) == len(b)
     for x, y in zip(a, b, strict=True):
@@ -170,8 +170,8 @@ def test_case_is_deterministic_and_picklable(tmp_path) -> None:
     a = run_case(pickle.loads(pickle.dumps(config)))
     b = run_case(config)
     # Same numbers to 1e-9 relative. Not always bitwise: fresh MPC objects in one process
-    # were seen to differ by ~2e-11 V in 50 V commands now and then (the QP solver's
-    # vectorised kernels round differently with the memory alignment of their buffers).
+    # were seen to differ by ~2e-11 V in 50 V commands now and then (ProxSuite's
+    # warm-started solve differs by ~1e-14 V at equal inputs; see _assert_same_results).
     _assert_same_results([a], [b])
     assert a["status"] == "ok" and a["case_id"] == case_id(config)
     assert a["metrics"]["bound_violations"] == 0
