@@ -227,9 +227,7 @@ def test_reference_preview_gives_the_next_samples() -> None:
             seen.append(reference.copy())
             return super().step(y, reference)
 
-    traj = simulate(
-        _LoggingPlant(), Preview(), lambda t: np.array([t, 0.0]), 0.05, 0.01, preview=3
-    )
+    traj = simulate(_LoggingPlant(), Preview(), lambda t: np.array([t, 0.0]), 0.05, 0.01, preview=3)
     assert seen[0].shape == (3, 2)
     # At t_k the preview is r(t_k + j Ts), j = 1..3; the record keeps r(t_k).
     np.testing.assert_allclose(seen[2][:, 0], [0.03, 0.04, 0.05], atol=1e-12)
