@@ -212,6 +212,7 @@ def run_paper(
         "open_loop_motor": (setup.motor_step_voltage, 0.0),
         "open_loop_actuator": (0.0, setup.actuator_step_voltage),
     }
+    controllers = make_paper_controllers(setup)  # reset by every run, so shared by the plants
     for kind in plants:
         for name, u_step in open_loop.items():
             prog.stage(f"{kind}: {name.replace('_', ' ')} step {max(u_step):g} V")
@@ -228,10 +229,9 @@ def run_paper(
             )
         for ctrl_name in ("mpc", "pi"):
             prog.stage(f"{kind}: {ctrl_name.upper()} positioning to {setup.set_point_deg:g} deg")
-            controller = make_paper_controllers(setup)[ctrl_name]
             runs[f"{kind}/{ctrl_name}"] = simulate(
                 make_plant(kind, setup),
-                controller,
+                controllers[ctrl_name],
                 setup.reference,
                 setup.closed_loop_duration,
                 setup.Ts,
