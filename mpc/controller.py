@@ -402,15 +402,8 @@ class LinearMPC:
         if self._n_in:
             x, status, iters = self._solve_with_rows(g)
         else:
-            qp = self._qp
-            qp.update(g=g)
-            if self._use_ws:
-                # primal warm start only (see _solve_with_rows); a zero-length dual vector
-                # segfaults ProxSuite 0.8
-                qp.solve(self._z_ws, None, None)
-            else:
-                qp.solve()
-            res = qp.results
+            self._qp.update(g=g)
+            res = self._solve(self._qp, self._z_ws)
             x = res.x
             status = res.info.status
             iters = res.info.iter
@@ -458,13 +451,8 @@ class LinearMPC:
         self._lo += self._in_lo0
         np.dot(self._in_hi_w, self._wx, out=self._hi)
         self._hi += self._in_hi0
-        rq = self._qp_relaxed
-        rq.update(g=self._g_u)
-        if self._use_ws:
-            rq.solve(self._z_ws_u, None, None)
-        else:
-            rq.solve()
-        res = rq.results
+        self._qp_relaxed.update(g=self._g_u)
+        res = self._solve(self._qp_relaxed, self._z_ws_u)
         x = res.x
         iters = res.info.iter
         if res.info.status == _SOLVED and isfinite(x.dot(x)):
@@ -476,17 +464,23 @@ class LinearMPC:
                 self._relaxed_used = True
                 return self._z_relaxed, _SOLVED, iters
         self._relaxed_used = False
-        qp = self._qp
-        qp.update(g=g, l=self._lo, u=self._hi)
-        if self._use_ws:
-            # primal warm start only: ProxSuite 0.8 (dense, box interface) given inequality
-            # duals, even zeros, failed with MAX_ITER / PRIMAL_INFEASIBLE on feasible
-            # rate-bounded QPs
-            qp.solve(self._z_ws, None, None)
-        else:
-            qp.solve()
-        res = qp.results
+        self._qp.update(g=g, l=self._lo, u=self._hi)
+        res = self._solve(self._qp, self._z_ws)
         return res.x, res.info.status, iters + res.info.iter
+
+    def _solve(self, qp: object, z_ws: FloatArray) -> object:
+        """Solve ``qp`` (already updated), warm started from ``z_ws`` unless this is the
+        first solve after a reset; return its results.
+
+        Primal warm start only: ProxSuite 0.8 (dense, box interface) given inequality duals,
+        even zeros, failed with MAX_ITER / PRIMAL_INFEASIBLE on feasible rate-bounded QPs,
+        and a zero-length dual vector segfaults it.
+        """
+        if self._use_ws:
+            qp.solve(z_ws, None, None)  # type: ignore[attr-defined]
+        else:
+            qp.solve()  # type: ignore[attr-defined]
+        return qp.results  # type: ignore[attr-defined]
 
     def _fallback(self) -> FloatArray:
         """After a failed solve: the next input of the previous plan (or hold u), in bounds."""
