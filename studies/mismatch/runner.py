@@ -539,6 +539,17 @@ def _compute(
         total, initial=scan.done, counts=counts, enabled=progress, stream=stream, desc=spec.name
     )
     failure: BaseException | None = None
+
+    def finished(results: list[tuple[str, Any]]) -> None:
+        # Save each finished case at once (atomically), count it, tell the listener.
+        nonlocal computed, on_case
+        for case_id, payload in results:
+            record = _save(cases_dir, log, in_flight.pop(case_id), payload, code, executor.where)
+            computed += 1
+            counts[record["status"]] += 1
+            bar.update(status=record["status"])
+            on_case = _notify(on_case, record, cases_dir, counts, total, bar)
+
     with _Stop(executor) as stop:
         try:
             while stop.signum is None:
@@ -550,21 +561,9 @@ def _compute(
                     in_flight[case.case_id] = case
                 if not in_flight:
                     break
-                for case_id, payload in executor.poll(0.2):
-                    record = _save(cases_dir, log, in_flight.pop(case_id), payload, code,
-                                   executor.where)  # fmt: skip
-                    computed += 1
-                    counts[record["status"]] += 1
-                    bar.update(status=record["status"])
-                    on_case = _notify(on_case, record, cases_dir, counts, total, bar)
+                finished(executor.poll(0.2))
             if stop.signum is not None and not isinstance(executor, InProcess):
-                for case_id, payload in executor.poll(0.0):  # finished just before the signal
-                    record = _save(cases_dir, log, in_flight.pop(case_id), payload, code,
-                                   executor.where)  # fmt: skip
-                    computed += 1
-                    counts[record["status"]] += 1
-                    bar.update(status=record["status"])
-                    on_case = _notify(on_case, record, cases_dir, counts, total, bar)
+                finished(executor.poll(0.0))  # cases that finished just before the signal
         except KeyboardInterrupt:
             stop.signum = stop.signum or signal.SIGINT
         except (RunError, OSError) as err:
