@@ -2,7 +2,7 @@
 
 Everything that describes the hardware lives here, in frozen dataclasses that check their
 values when built. Nothing here imports Exudyn. The paper's rig is :meth:`RigSpec.paper`
-(Tables II to IV of the source paper with the defaults of MODELING.md G1 to G8).
+(Tables II to IV of the source paper with the defaults of docs/modeling.md G1 to G8).
 
 Sign and coordinate conventions (used by every model in the project)
 --------------------------------------------------------------------
@@ -521,7 +521,7 @@ class RigSpec:
     # ------------------------------------------------------------------ construction
     @classmethod
     def paper(cls) -> RigSpec:
-        """The paper's rig: Tables II to IV, with MODELING.md G1, G2, G7 and G8.
+        """The paper's rig: Tables II to IV, with docs/modeling.md G1, G2, G7 and G8.
 
         Film positions (G1): actuator from 0.02 m to 0.17 m on the +y face (G2), sensor
         from 0.02 m to 0.27 m on the opposite face, hub radius 0. Damping ratio 0.01 (the

@@ -8,7 +8,7 @@ frame is ``w(s, t) = sum_i phi_i(s) q_i(t)`` (8) with the clamped-free modes of
         + 1/2 m_tip ((r + L) theta' + w'(L))^2
 
 (``r`` the hub radius, ``m_tip`` a point payload) and the strain energy
-``U = 1/2 EI int (w'')^2 ds`` give M and K; the errata of MODELING.md are applied:
+``U = 1/2 EI int (w'')^2 ds`` give M and K; the errata of docs/modeling.md are applied:
 
 * E1: the hub-mode coupling is ``M[0, i] = rho A int (r + s) phi_i ds`` (``coupling="exact"``,
   the default); ``coupling="paper"`` keeps the printed, dimensionally wrong
@@ -71,7 +71,7 @@ class AssumedModesModel:
     n_modes : int, default 4
         Number N of clamped-free modes kept, >= 1.
     coupling : {"exact", "paper"}, default "exact"
-        Hub-mode coupling term of M (MODELING.md E1).
+        Hub-mode coupling term of M (docs/modeling.md E1).
     damping : {"modal", "stiffness"}, default "modal"
         ``"modal"``: every mode gets ``rig.damping_ratio`` (the paper, (17)).
         ``"stiffness"``: stiffness-proportional damping ``H_qq = alpha K_qq`` with alpha

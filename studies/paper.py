@@ -621,7 +621,7 @@ def _summary_markdown(summary: dict[str, Any]) -> str:
     lines = [
         "# Paper reproduction: summary",
         "",
-        f"Rig: the paper's (Tables II-IV, MODELING.md G1-G8) unless `--config` changed it. "
+        f"Rig: the paper's (Tables II-IV, docs/modeling.md G1-G8) unless `--config` changed it. "
         f"Ts = {setup['Ts']} s, p = {setup['p']}, m = {setup['m']}, "
         f"{setup['predictor_modes']}-mode predictor, {setup['process_modes']}-mode reduced "
         f"process, set point {setup['set_point_deg']} deg. Plants: {', '.join(summary['plants'])}. "

@@ -14,5 +14,5 @@ from fem_plant.rig import RigSpec
 
 @pytest.fixture(scope="session")
 def paper_rig() -> RigSpec:
-    """The paper's rig (Tables II to IV with MODELING.md G1 to G8)."""
+    """The paper's rig (Tables II to IV with docs/modeling.md G1 to G8)."""
     return RigSpec.paper()

@@ -25,7 +25,7 @@ def test_roots_match_table_i_to_four_decimals() -> None:
     roots = clamped_free_roots(4)
     assert np.all(roots - TABLE_I_LAMBDA >= 0.0)
     assert np.all(roots - TABLE_I_LAMBDA < 1e-4)
-    # MODELING.md R gives them rounded: 1.8751, 4.6941, 7.8548, 10.9955.
+    # docs/modeling.md R gives them rounded: 1.8751, 4.6941, 7.8548, 10.9955.
     np.testing.assert_allclose(roots, [1.8751, 4.6941, 7.8548, 10.9955], atol=5e-5)
 
 
@@ -43,7 +43,7 @@ def test_roots_satisfy_the_frequency_equation_and_approach_the_asymptote() -> No
 
 
 def test_clamped_frequencies_match_table_i(paper_rig: RigSpec) -> None:
-    # (15) with Table II. MODELING.md E5: Table I sits about 0.015 % below (15); 0.05 %.
+    # (15) with Table II. docs/modeling.md E5: Table I sits about 0.015 % below (15); 0.05 %.
     beam = paper_rig.beam
     modes = ClampedFreeModes(beam.length, 4)
     omega = np.sqrt(beam.bending_stiffness / beam.mass_per_length) * modes.beta**2

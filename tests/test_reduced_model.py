@@ -1,4 +1,4 @@
-"""The assumed-modes model (Appendix B with MODELING.md E1-E3), its state space and plant."""
+"""The assumed-modes model (Appendix B with docs/modeling.md E1-E3), its state space and plant."""
 
 from __future__ import annotations
 
@@ -66,7 +66,7 @@ def test_mass_matrix_entries_against_closed_forms(paper_rig: RigSpec) -> None:
 
 
 def test_free_hub_first_frequency_exact_and_paper_coupling(paper_rig: RigSpec) -> None:
-    # MODELING.md E1: 11.575 rad/s with the correct term, about 14.45 with the printed one.
+    # docs/modeling.md E1: 11.575 rad/s with the correct term, about 14.45 with the printed one.
     exact = AssumedModesModel(paper_rig, 4).natural_frequencies()
     paper = AssumedModesModel(paper_rig, 4, coupling="paper").natural_frequencies()
     assert exact[0] == pytest.approx(11.575, abs=1e-3)
@@ -123,7 +123,7 @@ def test_clamped_frequencies_with_tip_mass_match_the_exact_frequency_equation(
 
 
 def test_static_actuator_tip_deflection_matches_moment_pair(paper_rig: RigSpec) -> None:
-    # G3 closed form: uniform curvature c_a v_p / EI on the patch; MODELING.md R: 7.44 mm
+    # G3 closed form: uniform curvature c_a v_p / EI on the patch; docs/modeling.md R: 7.44 mm
     # at 200 V. 0.5 % for N = 8 (the modal series of a deflection converges fast).
     tip_cf, _ = _moment_pair_closed_form(paper_rig, 200.0)
     assert abs(tip_cf) == pytest.approx(7.44e-3, abs=5e-6)

@@ -1,4 +1,4 @@
-"""The rig description: paper values (Tables II-IV, MODELING.md R), validation, TOML."""
+"""The rig description: paper values (Tables II-IV, docs/modeling.md R), validation, TOML."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from fem_plant.rig import RigSpec, RigSpecError
 
 
 def test_derived_quantities_match_modeling_reference_values(paper_rig: RigSpec) -> None:
-    # MODELING.md R and G3/G4 print these to 4-6 significant digits; 1e-4 relative
+    # docs/modeling.md R and G3/G4 print these to 4-6 significant digits; 1e-4 relative
     # covers the rounding of the printed values and nothing more.
     assert paper_rig.beam.area == pytest.approx(6.65e-5, rel=1e-4)
     assert paper_rig.beam.second_moment == pytest.approx(2.0005e-11, rel=1e-4)

@@ -1,7 +1,7 @@
 """The closed-form statics of the clamped beam (reduced_model.statics), against references.
 
 References that share nothing with the implementation: textbook cantilever formulas, the
-values of MODELING.md R, the modal series of many clamped-free modes (a different method
+values of docs/modeling.md R, the modal series of many clamped-free modes (a different method
 that converges to the same solution), and the linearized finite-element truth.
 """
 
@@ -15,7 +15,7 @@ from reduced_model import AssumedModesModel, CantileverStatics
 
 
 def test_moment_pair_matches_modeling_reference_values(paper_rig: RigSpec) -> None:
-    # MODELING.md R: 200 V on the actuator bend the clamped beam to -7.439 mm and give
+    # docs/modeling.md R: 200 V on the actuator bend the clamped beam to -7.439 mm and give
     # -4.656 mV on the sensor; printed to 4 digits, so 1e-4 relative.
     tip, v_oc = 200.0 * CantileverStatics(paper_rig).response(("tip_deflection", "v_oc"))
     assert tip == pytest.approx(-7.439e-3, rel=1e-4)
