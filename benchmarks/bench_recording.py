@@ -228,7 +228,9 @@ def _stream(args: argparse.Namespace) -> int:
                 f"median {statistics.median(opening):.3f} s"
             )
             plain, streamed = [], []
-            for i in range(max(1, args.repeat // 2)):
+            # At least 3 interleaved pairs: one pair of these 4-6 s jobs on a shared machine
+            # has read anything from -5 % to +27 % (a median of 4 pairs: +0.6 %).
+            for i in range(max(3, args.repeat // 2)):
                 t0 = time.perf_counter()
                 run_paper(setup, Path(tmp) / f"p{i}", quiet=True)
                 plain.append(time.perf_counter() - t0)
