@@ -8,8 +8,10 @@ describe their runs as configurations (:mod:`studies.config`) and build them her
 * :func:`make_controller`: the controller designed on the *predictor's* rig (the truth rig
   with the configured parameter errors), through :func:`studies.controllers.make_mpc` and
   :func:`studies.controllers.make_pi`;
-* :func:`build_run`: both of the above and the reference, ready for
-  :func:`studies.harness.simulate`.
+* :func:`build_run`: both of the above, the reference and the loop's imperfections
+  (:class:`studies.loop.LoopOptions` of the ``loop`` table and ``manoeuvre.noise_std``,
+  :func:`studies.config.loop_options`), ready for :func:`studies.harness.simulate`;
+* :func:`simulate_run`: that simulation, with every setting from the configuration.
 """
 
 from __future__ import annotations
@@ -22,9 +24,16 @@ from typing import Any
 import numpy as np
 
 from fem_plant.rig import RigSpec
-from studies.config import normalise_config, predictor_rig
+from studies.config import loop_options, normalise_config, predictor_rig
 
-__all__ = ["BuiltRun", "build_run", "make_controller", "make_plant", "quintic_reference"]
+__all__ = [
+    "BuiltRun",
+    "build_run",
+    "make_controller",
+    "make_plant",
+    "quintic_reference",
+    "simulate_run",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,6 +55,9 @@ class BuiltRun:
         Reference samples previewed by the controller (the MPC's p for a quintic move).
     theta_ref : float
         The set point, rad.
+    loop : LoopOptions
+        The loop's imperfections: delay, ``manoeuvre.noise_std`` and the ADCs (ideal when
+        the configuration leaves them at their defaults).
     """
 
     config: dict[str, Any]
@@ -56,6 +68,7 @@ class BuiltRun:
     reference: Any
     preview: int
     theta_ref: float
+    loop: Any = None
 
     def __getitem__(self, name: str) -> Any:
         # Read access by name, as the earlier dict of studies.mismatch.build_case offered.
@@ -96,7 +109,7 @@ def _controller(config: dict[str, Any], pred_rig: RigSpec) -> tuple[Any, Any]:
         pred["n_modes"],
         pred["coupling"],
         pred["damping"],
-        static_correction=pred["static_correction"],
+        static_correction=pred["static_correction"],  # film_mechanics: pred_rig's (I6)
     )
     if ctrl["kind"] == "pi":
         return model, make_pi(pred_rig, ctrl["Ts"])
@@ -151,4 +164,39 @@ def build_run(config: Mapping[str, Any], *, check_memory: bool = True) -> BuiltR
         reference=reference,
         preview=preview,
         theta_ref=theta_ref,
+        loop=loop_options(config),
+    )
+
+
+def simulate_run(built: BuiltRun, plant: Any = None, **kwargs: Any) -> Any:
+    """Simulate a built run: :func:`studies.harness.simulate` with the configuration's
+    duration, Ts, reference (and its preview), loop options and noise seed.
+
+    Parameters
+    ----------
+    built : BuiltRun
+        From :func:`build_run`.
+    plant : Plant, optional
+        The truth; default a fresh :func:`make_plant` of the configuration.
+    **kwargs
+        Passed on to ``simulate`` (``abort``, ``shape_interval``, ``meta``, ...).
+
+    Returns
+    -------
+    Trajectory
+    """
+    from studies.harness import simulate
+
+    config = built.config
+    man, ctrl = config["manoeuvre"], config["controller"]
+    return simulate(
+        make_plant(config) if plant is None else plant,
+        built.controller,
+        built.reference,
+        man["duration"],
+        ctrl["Ts"],
+        preview=built.preview,
+        seed=man["seed"],
+        loop=built.loop,
+        **kwargs,
     )

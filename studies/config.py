@@ -13,8 +13,10 @@ study (:mod:`studies.mismatch`). Keys and defaults (:data:`DEFAULT_CONFIG`):
 * ``predictor``: the MPC's model: ``n_modes``, ``coupling`` (E1), ``damping`` (G7),
   ``static_correction`` (the truncated modes' static response as a feedthrough, S1 of
   docs/modeling.md; default false, the paper's model), ``tip_mass`` (kg, the payload the
-  designer assumes: default 0, so a payload on the truth is unknown to the controller) and
-  ``errors``: relative errors of predictor parameters against the truth,
+  designer assumes: default 0, so a payload on the truth is unknown to the controller),
+  ``film_mechanics`` (the predictor's model includes the films' mass and stiffness, I6 of
+  docs/modeling.md; default false: the paper's massless films, G3, whatever the truth has)
+  and ``errors``: relative errors of predictor parameters against the truth,
   ``value_predictor = value_truth * (1 + error)``, names in :data:`PARAMETER_ERRORS`.
 * ``controller``: ``kind`` (``"mpc"`` or ``"pi"``), ``Ts`` (s), ``p``, ``m``,
   ``output_weights`` and ``move_weights`` (None: the controller's defaults; a number is
@@ -23,6 +25,13 @@ study (:mod:`studies.mismatch`). Keys and defaults (:data:`DEFAULT_CONFIG`):
   ``move_time`` (s; 0 is a set-point step, > 0 a quintic reference from 0 to the set point
   over that time, previewed by the MPC), ``noise_std`` ([v_theta, v_oc] white measurement
   noise, V), ``seed``.
+* ``loop``: the sampled loop's imperfections (:mod:`studies.loop`, docs/modeling.md I1,
+  I2), each off by default: ``delay`` (s, the computational delay tau_d in [0, Ts]);
+  ``v_theta_bits`` and ``v_oc_bits`` (0: exact; N in 1..32: an ideal N-bit ADC on that
+  channel) over ``v_theta_range`` and ``v_oc_range`` ([lower, upper] in V, the converter's
+  input range: default +-10 V, a common data-acquisition range; the step is
+  ``(upper - lower) / 2^N``). The white noise stays ``manoeuvre.noise_std``. The sensor
+  electronics (I7) are the rig's: ``truth.sensor.input_resistance``.
 
 :func:`normalise_config` checks every key and returns the *normal form*: every key present
 (defaults filled in, the truth rig complete, every parameter error listed, 0 when not
@@ -30,7 +39,10 @@ given), real-valued keys as floats (so ``0`` and ``0.0`` are the same value, and
 is ``0.0``), weights as lists of floats. Two configurations describe the same run exactly
 when their normal forms are equal; :func:`config_id` hashes the normal form, and a case's
 identity in a study is that hash. Keys a run does not use still count (``fem_elements`` of
-a reduced-plant case, ``p`` of a PI case).
+a reduced-plant case, ``p`` of a PI case). Keys added after case ids were first published
+(:data:`ID_NEUTRAL_DEFAULTS`: the ``loop`` table and ``predictor.film_mechanics``) are
+left out of the hash while they hold their default, so every configuration that could be
+written before them keeps its id; a configuration that sets one hashes it.
 
 Every error names the dotted key and the bad value (:class:`~fem_plant.errors.InputError`;
 :class:`~fem_plant.errors.InputTypeError` for a wrong type).
@@ -48,14 +60,18 @@ from typing import Any
 
 from fem_plant.errors import InputError, InputTypeError
 from fem_plant.rig import RigSpec, RigSpecError
+from studies.loop import MAX_BITS
 
 __all__ = [
     "CONTROLLER_KINDS",
     "DEFAULT_CONFIG",
+    "ID_NEUTRAL_DEFAULTS",
+    "MAX_ADC_BITS",
     "PARAMETER_ERRORS",
     "PLANT_KINDS",
     "config_id",
     "get_key",
+    "loop_options",
     "normalise_config",
     "predictor_rig",
     "record_bytes",
@@ -90,6 +106,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
         "coupling": "exact",
         "damping": "modal",
         "static_correction": False,
+        "film_mechanics": False,
         "tip_mass": 0.0,
         "errors": {},
     },
@@ -108,7 +125,31 @@ DEFAULT_CONFIG: dict[str, Any] = {
         "noise_std": [0.0, 0.0],
         "seed": 0,
     },
+    "loop": {
+        "delay": 0.0,
+        "v_theta_bits": 0,
+        "v_theta_range": [-10.0, 10.0],
+        "v_oc_bits": 0,
+        "v_oc_range": [-10.0, 10.0],
+    },
 }
+
+#: Dotted key -> default, for keys added after case ids were first published: while they
+#: hold this default (in normal form) :func:`config_id` leaves them out of the hash, so
+#: the ids of every earlier configuration stay what they were. A whole table is left out
+#: when it equals its default (``loop``).
+ID_NEUTRAL_DEFAULTS: dict[str, Any] = {
+    "predictor.film_mechanics": False,
+    "loop": {
+        "delay": 0.0,
+        "v_theta_bits": 0,
+        "v_theta_range": [-10.0, 10.0],
+        "v_oc_bits": 0,
+        "v_oc_range": [-10.0, 10.0],
+    },
+}
+#: The most bits a configured ADC may have (one source: studies.loop.MAX_BITS).
+MAX_ADC_BITS = MAX_BITS
 
 # Tables whose content is checked as a whole (not against DEFAULT_CONFIG's keys).
 _OPEN_TABLES = ("truth", "predictor.errors")
@@ -186,9 +227,13 @@ def _truth_rig(changes: Any) -> RigSpec:
 
 
 def predictor_rig(truth: RigSpec, predictor: Mapping[str, Any]) -> RigSpec:
-    """The rig the designer believes: ``truth`` with ``predictor.tip_mass`` and the relative
+    """The rig the designer believes: ``truth`` with ``predictor.tip_mass``,
+    ``predictor.film_mechanics`` (whatever the truth's) and the relative
     ``predictor.errors`` applied (``value = truth_value * (1 + error)``)."""
-    changes: dict[str, Any] = {"tip_mass": predictor["tip_mass"]}
+    changes: dict[str, Any] = {
+        "tip_mass": predictor["tip_mass"],
+        "film_mechanics": predictor.get("film_mechanics", False),
+    }
     for name, error in predictor["errors"].items():
         record, field = PARAMETER_ERRORS[name]
         if record is None:
@@ -334,6 +379,7 @@ def normalise_config(config: Mapping[str, Any] | None = None, *, check_memory: b
         "coupling": _choice("predictor.coupling", pred["coupling"], COUPLINGS),
         "damping": _choice("predictor.damping", pred["damping"], DAMPINGS),
         "static_correction": _flag("predictor.static_correction", pred["static_correction"]),
+        "film_mechanics": _flag("predictor.film_mechanics", pred["film_mechanics"]),
         "tip_mass": tip_mass,
         "errors": normal_errors,
     }
@@ -386,15 +432,79 @@ def normalise_config(config: Mapping[str, Any] | None = None, *, check_memory: b
         "noise_std": noise_std,
         "seed": _integer("manoeuvre.seed", man["seed"], 0),
     }
+    out["loop"] = _loop(part("loop"), Ts)
     if check_memory:
         horizon = p if out["controller"]["kind"] == "mpc" else None
         check_record_memory("manoeuvre.duration", duration, Ts, horizon)
     return out
 
 
+def _loop(loop: Mapping[str, Any], Ts: float) -> dict[str, Any]:
+    """The ``loop`` table in normal form (see the module text); ``Ts`` bounds the delay."""
+    delay = _real("loop.delay", loop["delay"])
+    if not 0.0 <= delay <= Ts:
+        raise InputError(
+            f"loop.delay: must be in [0, controller.Ts = {Ts:g}] s, got {loop['delay']!r}"
+        )
+    out: dict[str, Any] = {"delay": delay}
+    for channel in ("v_theta", "v_oc"):
+        key = f"loop.{channel}_bits"
+        bits = loop[f"{channel}_bits"]
+        if isinstance(bits, bool) or not isinstance(bits, int) or not 0 <= bits <= MAX_ADC_BITS:
+            raise InputError(
+                f"{key}: must be an integer in [0, {MAX_ADC_BITS}] (0: no quantization), "
+                f"got {bits!r}"
+            )
+        key = f"loop.{channel}_range"
+        rng = loop[f"{channel}_range"]
+        bad = InputError(f"{key}: must be [lower, upper] in V with lower < upper, got {rng!r}")
+        if not isinstance(rng, list | tuple) or len(rng) != 2:
+            raise bad
+        try:
+            lower, upper = (_real(key, v) for v in rng)
+        except InputError:
+            raise bad from None
+        if not lower < upper:
+            raise bad
+        out[f"{channel}_bits"] = int(bits)
+        out[f"{channel}_range"] = [lower, upper]
+    return out
+
+
+def loop_options(config: Mapping[str, Any]) -> Any:
+    """The :class:`studies.loop.LoopOptions` of a normal-form configuration: its ``loop``
+    table and ``manoeuvre.noise_std`` (None when both are 0)."""
+    from studies.loop import LoopOptions, Quantizer
+
+    loop, noise = config["loop"], config["manoeuvre"]["noise_std"]
+    quantizers = {}
+    for channel in ("v_theta", "v_oc"):
+        bits = loop[f"{channel}_bits"]
+        quantizers[f"{channel}_quantizer"] = (
+            Quantizer.from_bits(bits, *loop[f"{channel}_range"]) if bits else None
+        )
+    return LoopOptions(
+        delay=loop["delay"], noise_std=tuple(noise) if any(noise) else None, **quantizers
+    )
+
+
+def _id_view(config: Mapping[str, Any]) -> Any:
+    """The configuration without the keys of :data:`ID_NEUTRAL_DEFAULTS` at their default."""
+    view = copy.deepcopy(dict(config))
+    for dotted, default in ID_NEUTRAL_DEFAULTS.items():
+        *parents, leaf = dotted.split(".")
+        node: Any = view
+        for part in parents:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict) and leaf in node and node[leaf] == default:
+            del node[leaf]
+    return view
+
+
 def config_id(config: Mapping[str, Any]) -> str:
-    """12 hex digits of the SHA-1 of the canonical JSON of a (normal-form) configuration."""
-    text = json.dumps(config, sort_keys=True, separators=(",", ":"))
+    """12 hex digits of the SHA-1 of the canonical JSON of a (normal-form) configuration,
+    the keys of :data:`ID_NEUTRAL_DEFAULTS` left out while at their default."""
+    text = json.dumps(_id_view(config), sort_keys=True, separators=(",", ":"))
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 

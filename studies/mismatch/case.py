@@ -150,7 +150,7 @@ def run_case(
         man["duration"],
         ctrl["Ts"],
         preview=built.preview,
-        noise_std=man["noise_std"] if any(man["noise_std"]) else None,
+        loop=built.loop,  # the loop table and manoeuvre.noise_std (studies.config.loop_options)
         seed=man["seed"],
         abort=_divergence_monitor(built.theta_ref, truth.beam.length),
         shape_interval=shape_interval if config["plant"] == "fem" else None,

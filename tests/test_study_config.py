@@ -1,0 +1,162 @@
+"""The configuration keys of the loop's imperfections and of the predictor's film mechanics.
+
+``loop.*`` (studies.config, docs/studies.md "Configuration keys") builds the
+``studies.loop.LoopOptions`` of docs/modeling.md I1 and I2; ``predictor.film_mechanics``
+the predictor's layered sections of I6. References: the loop options built by hand (the
+runs are deterministic, so a configured run must equal the direct call bit for bit) and the
+case ids of configurations written before these keys existed (they must not change).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fem_plant.errors import InputError
+from fem_plant.rig import RigSpec
+from studies.build import build_run, make_plant, simulate_run
+from studies.config import config_id, loop_options, normalise_config
+from studies.harness import simulate
+from studies.loop import LoopOptions, Quantizer
+
+#: config_id of the default configuration before the loop table and
+#: predictor.film_mechanics were added (main at 03b3462): the defaults must keep it.
+DEFAULT_ID_BEFORE = "c6965666974b"
+
+
+def test_defaults_keep_the_ids_of_earlier_configurations() -> None:
+    """The new keys at their defaults leave the hash unchanged; set, they change it."""
+    normal = normalise_config({})
+    assert normal["loop"] == {
+        "delay": 0.0,
+        "v_theta_bits": 0,
+        "v_theta_range": [-10.0, 10.0],
+        "v_oc_bits": 0,
+        "v_oc_range": [-10.0, 10.0],
+    }
+    assert normal["predictor"]["film_mechanics"] is False
+    assert config_id(normal) == DEFAULT_ID_BEFORE
+    # The same run written out with its defaults explicit is the same case.
+    explicit = normalise_config({"loop": {"delay": 0, "v_oc_bits": 0}})
+    assert config_id(explicit) == DEFAULT_ID_BEFORE
+    changed = {
+        config_id(normalise_config({"loop": {"delay": 0.005}})),
+        config_id(normalise_config({"loop": {"v_theta_bits": 12}})),
+        config_id(normalise_config({"loop": {"v_theta_range": [-5.0, 5.0]}})),
+        config_id(normalise_config({"predictor": {"film_mechanics": True}})),
+    }
+    assert DEFAULT_ID_BEFORE not in changed and len(changed) == 4
+
+
+@pytest.mark.parametrize(
+    ("loop", "key"),
+    [
+        ({"delay": -0.001}, "loop.delay"),
+        ({"delay": 0.0100001}, "loop.delay"),  # beyond Ts = 0.01 s
+        ({"delay": math.nan}, "loop.delay"),
+        ({"delay": "0"}, "loop.delay"),
+        ({"v_theta_bits": -1}, "loop.v_theta_bits"),
+        ({"v_theta_bits": 33}, "loop.v_theta_bits"),
+        ({"v_theta_bits": 12.0}, "loop.v_theta_bits"),
+        ({"v_oc_bits": True}, "loop.v_oc_bits"),
+        ({"v_theta_range": [1.0, -1.0]}, "loop.v_theta_range"),
+        ({"v_theta_range": [0.0, 0.0]}, "loop.v_theta_range"),
+        ({"v_oc_range": [-10.0]}, "loop.v_oc_range"),
+        ({"v_oc_range": [-10.0, math.inf]}, "loop.v_oc_range"),
+        ({"v_oc_range": 10.0}, "loop.v_oc_range"),
+        ({"jitter": 0.001}, "loop.jitter"),
+    ],
+)
+def test_bad_loop_values_name_the_key(loop, key) -> None:
+    with pytest.raises(InputError, match=key.replace(".", r"\.")) as err:
+        normalise_config({"loop": loop})
+    value = next(iter(loop.values()))
+    if key != "loop.jitter":
+        assert repr(value) in str(err.value) or str(value) in str(err.value)
+
+
+def test_delay_bound_is_the_configured_sample_time() -> None:
+    """0..Ts, Ts = controller.Ts: 0.02 s is allowed at Ts = 0.02 s, refused at 0.01 s."""
+    normalise_config({"controller": {"Ts": 0.02}, "manoeuvre": {"duration": 4.0},
+                      "loop": {"delay": 0.02}})  # fmt: skip
+    with pytest.raises(InputError, match=r"loop\.delay.*controller\.Ts = 0\.01"):
+        normalise_config({"loop": {"delay": 0.02}})
+
+
+def test_bad_film_mechanics_names_the_key() -> None:
+    with pytest.raises(InputError, match=r"predictor\.film_mechanics.*'yes'"):
+        normalise_config({"predictor": {"film_mechanics": "yes"}})
+
+
+def test_loop_options_of_a_configuration() -> None:
+    """bits over a range -> Quantizer.from_bits over that range; 0 bits -> exact."""
+    config = normalise_config(
+        {
+            "loop": {"delay": 0.004, "v_theta_bits": 12, "v_oc_bits": 16, "v_oc_range": [-1, 1]},
+            "manoeuvre": {"noise_std": [1e-4, 0.0]},
+        }
+    )
+    assert loop_options(config) == LoopOptions(
+        delay=0.004,
+        noise_std=(1e-4, 0.0),
+        v_theta_quantizer=Quantizer.from_bits(12, -10.0, 10.0),
+        v_oc_quantizer=Quantizer.from_bits(16, -1.0, 1.0),
+    )
+    assert loop_options(normalise_config({})).is_ideal
+
+
+def test_configured_loop_equals_the_direct_call_bit_for_bit() -> None:
+    """A run from a configuration with a loop table equals ``simulate`` called with the
+    equivalent LoopOptions (reduced truth for speed; the harness is the same for the FEM):
+    the runs are deterministic, so the reference is exact equality of every signal."""
+    loop = {"delay": 0.0037, "v_theta_bits": 10, "v_oc_bits": 14, "v_oc_range": [-0.1, 0.1]}
+    config = {
+        "plant": "reduced",
+        "loop": loop,
+        "manoeuvre": {"duration": 1.0, "noise_std": [1e-3, 1e-4], "seed": 3},
+    }
+    built = build_run(config)
+    configured = simulate_run(built)
+    direct = simulate(
+        make_plant(config),
+        build_run(config).controller,
+        built.reference,
+        1.0,
+        0.01,
+        seed=3,
+        loop=LoopOptions(
+            delay=0.0037,
+            noise_std=(1e-3, 1e-4),
+            v_theta_quantizer=Quantizer.from_bits(10, -10.0, 10.0),
+            v_oc_quantizer=Quantizer.from_bits(14, -0.1, 0.1),
+        ),
+    )
+    assert configured.error is None and direct.error is None
+    for name in ("time", "measurement", "command"):
+        np.testing.assert_array_equal(getattr(configured, name), getattr(direct, name))
+    for name, values in configured.signals.items():
+        np.testing.assert_array_equal(values, direct.signals[name], err_msg=name)
+    # ... and the loop mattered: the ideal loop's measurement differs.
+    ideal = simulate_run(build_run({**config, "loop": {}}))
+    assert not np.array_equal(ideal.measurement, configured.measurement)
+    # The quantized channel only takes the converter's levels (step 20 V / 2^10).
+    step = 20.0 / 2**10
+    codes = (configured.measurement[:, 0] + 10.0) / step
+    np.testing.assert_allclose(codes, np.round(codes), atol=1e-9)
+
+
+def test_predictor_film_mechanics_reaches_the_model() -> None:
+    """predictor.film_mechanics sets the predictor rig's flag, whatever the truth's (I6):
+    the model's first frequency is the layered beam's (differs from the bare one)."""
+    truth_on = {"truth": {"film_mechanics": True}}
+    nominal = build_run(truth_on)
+    knowing = build_run({**truth_on, "predictor": {"film_mechanics": True}})
+    assert nominal.truth.film_mechanics and knowing.truth.film_mechanics
+    assert not nominal.predictor_rig.film_mechanics
+    assert knowing.predictor_rig.film_mechanics
+    bare = build_run({}).predictor
+    np.testing.assert_array_equal(nominal.predictor.M, bare.M)  # the paper's model
+    assert not np.allclose(knowing.predictor.M, bare.M, rtol=1e-6)
+    assert RigSpec.paper().replace(film_mechanics=True) == knowing.predictor_rig
