@@ -19,9 +19,11 @@ Instability criteria (bounded-time; the run is stopped as soon as one holds):
 and, on a completed run, 4. a growing oscillation: the RMS tip deflection over the last
 second exceeds 1.5 times that of the second before and 1 mm; 5. a sustained oscillation
 (a limit cycle the amplifier limits hold up): the RMS tip deflection over the last second
-exceeds 1 % of L and at least 0.8 times that of the second before. For comparison, the
-slowest-decaying mode of the paper's rig with the hub free loses 61 % of its amplitude per
-second (eigenvalue -0.95 +/- 11.2j rad/s), so a stable loop is far from criterion 5.
+exceeds 1 % of L and at least 0.8 times that of the second before. Each RMS is about the
+window's mean, so a static deflection (gravity's sag) is not taken for an oscillation.
+For comparison, the slowest-decaying mode of the paper's rig with the hub free loses 61 %
+of its amplitude per second (eigenvalue -0.95 +/- 11.2j rad/s), so a stable loop is far
+from criterion 5.
 """
 
 from __future__ import annotations
@@ -93,14 +95,18 @@ def _divergence_monitor(theta_ref: float, beam_length: float) -> Any:
 
 
 def _oscillation_verdict(traj: Trajectory, beam_length: float) -> str | None:
-    """Criteria 4 and 5 on a completed run: a growing or a sustained oscillation."""
+    """Criteria 4 and 5 on a completed run: a growing or a sustained oscillation.
+
+    The RMS is taken about each window's mean: a static deflection (gravity's sag,
+    docs/modeling.md I5) is not an oscillation; without one the mean is about 0.
+    """
     t, tip = traj.time, traj.tip_deflection
     if t[-1] < 2.0:
         return None
     last = tip[t > t[-1] - 1.0]
     before = tip[(t > t[-1] - 2.0) & (t <= t[-1] - 1.0)]
-    rms_last = float(np.sqrt(np.mean(last**2)))
-    rms_before = float(np.sqrt(np.mean(before**2)))
+    rms_last = float(np.std(last))
+    rms_before = float(np.std(before))
     compared = (
         f"tip RMS {rms_last:.3g} m over the last second vs {rms_before:.3g} m the second before"
     )

@@ -16,6 +16,10 @@ nominal case, labelled so, or whose configuration is the base's), ``status``
 every configuration key as a dotted name (``predictor.errors.bending_stiffness``,
 ``manoeuvre.duration``, ``truth.hub.inertia``, ...), the study's varied keys first; every
 metric of :data:`studies.metrics.METRIC_UNITS` (units there and in docs/studies.md);
+``part`` (str: ``grid``, the nominal or a grid point at the base; ``sweep``, a level of
+one sweep axis; ``monte_carlo``, a draw) and ``sweep_key`` (str: the sweep axis of a
+``sweep`` case, its dotted key or the named axis; missing otherwise), both derived from
+the case's configuration and study.json, so the report can group by them;
 ``wall_time_s`` (float, s); ``trajectory`` (str: the Trajectory file relative to the
 results folder, missing when none was saved; the file itself may be absent from a copy
 without the per-case files, such as docs/studies/); ``code`` (the code fingerprint the
@@ -97,7 +101,8 @@ def read_study(results_dir: str | Path) -> dict[str, Any]:
     -------
     dict
         ``name``, ``description``, ``base`` (the nominal configuration), ``grid``
-        (dotted key -> values), ``monte_carlo`` (``{}`` for none), ``metrics`` (the
+        (dotted key -> values), ``sweep`` (axis -> levels, each a dict of dotted key ->
+        value; ``{}`` for none), ``monte_carlo`` (``{}`` for none), ``metrics`` (the
         report's metrics), ``varied_keys`` (grid keys first), ``n_cases`` (distinct
         cases of the study; None if unknown) and ``case_order`` (case ids in the study's
         order, or None).
@@ -135,6 +140,7 @@ def read_study(results_dir: str | Path) -> dict[str, Any]:
         "description": str(data.get("description") or ""),
         "base": data["base"],
         "grid": grid,
+        "sweep": dict(data.get("sweep") or {}),
         "monte_carlo": mc,
         "metrics": list(data.get("metrics") or ()),
         "varied_keys": list(varied),
@@ -206,6 +212,8 @@ def _load(out: Path) -> tuple[pd.DataFrame, tuple[str, list[tuple[str, str]]] | 
     else:
         frame, skipped = _from_case_files(out, study, files)
         fresh = (fingerprint, skipped)
+    if "part" not in frame:  # a table of an earlier version: derive the columns
+        frame = _with_parts(frame, study)
     reasons: dict[str, list[str]] = {}
     for name, why in skipped:
         reasons.setdefault(why, []).append(name)
@@ -373,6 +381,8 @@ def _table(records: list[dict[str, Any]], study: dict[str, Any]) -> pd.DataFrame
         if name not in METRIC_UNITS:
             dtype = None
         columns[name] = _column([m.get(name) for m in metrics], dtype)
+    columns["part"] = _column(["grid"] * len(records), "str")
+    columns["sweep_key"] = _column([None] * len(records), "str")
     columns["wall_time_s"] = _column([r.get("wall_time_s") for r in records], "float64")
     columns["trajectory"] = _column(
         [f"cases/{r['trajectory']}" if r.get("trajectory") else None for r in records], "str"
@@ -381,9 +391,64 @@ def _table(records: list[dict[str, Any]], study: dict[str, Any]) -> pd.DataFrame
     frame = pd.DataFrame(columns)
     nominal, foreign = _membership(frame, config_keys, base_row, study)
     frame["nominal"] = pd.array(nominal, dtype="boolean")
+    frame = _with_parts(frame, study)
     order = [i for i in _order(frame, records, study) if not foreign[i]]
     left_out = [f"{r['case_id']}.json" for r, out in zip(records, foreign, strict=True) if out]
     return frame.iloc[order].reset_index(drop=True), left_out
+
+
+def _flat_value(value: Any) -> Any:
+    return json.dumps(value) if isinstance(value, list | tuple) else value
+
+
+def _differs(frame: pd.DataFrame, key: str, value: Any) -> np.ndarray:
+    """Rows whose ``key`` column is not ``value`` (a missing column: the base's value)."""
+    if key not in frame:
+        return np.zeros(len(frame), dtype=bool)
+    column = frame[key]
+    same = column.isna() if value is None else (column == _flat_value(value)).fillna(False)
+    return ~same.to_numpy(dtype=bool)
+
+
+def _with_parts(frame: pd.DataFrame, study: dict[str, Any]) -> pd.DataFrame:
+    """``part`` and ``sweep_key`` of every row (module docstring): a row is a level of a
+    sweep axis when, outside the grid keys, it differs from the base exactly in the keys of
+    one of that axis's levels and takes its values; a Monte Carlo draw when it differs
+    only in drawn keys; else a grid point at the base."""
+    frame = frame.copy()
+    base = flat_config(study["base"])
+    sweep = study.get("sweep") or {}
+    drawn = list(study.get("monte_carlo", {}).get("distributions", {}))
+    keys = list(dict.fromkeys([*(k for lv in sweep.values() for v in lv for k in v), *drawn]))
+    diff = {key: _differs(frame, key, base.get(key)) for key in keys}
+    part = np.array(["grid"] * len(frame), dtype=object)
+    axis_of = np.array([None] * len(frame), dtype=object)
+    any_diff = np.zeros(len(frame), dtype=bool)
+    for key in keys:
+        any_diff |= diff[key]
+    if drawn:
+        only_drawn = np.ones(len(frame), dtype=bool)
+        for key in keys:
+            if key not in drawn:
+                only_drawn &= ~diff[key]
+        part[any_diff & only_drawn] = "monte_carlo"
+    for axis, levels in sweep.items():
+        for level in levels:
+            match = any_diff.copy()
+            for key in keys:
+                if key in level:
+                    match &= ~_differs(frame, key, level[key])
+                else:
+                    match &= ~diff[key]
+            part[match] = "sweep"
+            axis_of[match] = axis
+    frame["part"] = _column(list(part), "str")
+    frame["sweep_key"] = _column(list(axis_of), "str")
+    if "wall_time_s" in frame:  # keep part and sweep_key before wall_time_s
+        cols = [c for c in frame.columns if c not in ("part", "sweep_key")]
+        at = cols.index("wall_time_s")
+        frame = frame[[*cols[:at], "part", "sweep_key", *cols[at:]]]
+    return frame
 
 
 def _membership(

@@ -26,12 +26,21 @@ Layout (every table optional except ``name``; omitted keys take :data:`DEFAULT_C
     "predictor.errors.bending_stiffness" = [-0.2, 0.0, 0.2]
     "predictor.n_modes" = [1, 2]
 
+    [sweep]                              # one factor at a time (crossed with the grid)
+    "loop.delay" = [0.002, 0.005, 0.01]
+    "truth.hub.coulomb_friction" = [0.03, 0.3]
+    [[sweep.gravity_hanging]]            # a named axis: each level sets several keys
+    "truth.gravity" = 9.80665
+    "truth.gravity_direction" = 0.0
+
     [monte_carlo]                        # N random cases (crossed with the grid)
     n_cases = 50
     seed = 1
     [monte_carlo.distributions]
     "predictor.errors.hub_inertia" = { kind = "normal", std = 0.1 }      # mean 0
     "predictor.errors.torque_constant" = { kind = "uniform", low = -0.1, high = 0.1 }
+    "truth.amplifier.motor_time_constant" = { kind = "log_uniform", low = 1e-4, high = 1e-2 }
+    "loop.v_theta_bits" = { kind = "choice", values = [0, 16, 12, 10] }  # equally likely
 
     [report]
     metrics = ["settling_time_s", "residual_vibration_m", "peak_tip_deflection_m"]
@@ -41,16 +50,36 @@ so it runs anywhere and its identity is its configuration: ``tip_mass = [0, 0.0]
 value, and a grid point equal to the base is the nominal case. The study always includes
 its nominal case (the base configuration) for the report.
 
+**Sweeps** (``[sweep]``): the classic one-factor-at-a-time design. Each axis is varied
+alone, the other keys at the base: a dotted key with a list of values, or a named axis (a
+name that is not a configuration key) with a list of tables, each level setting several
+dotted keys together (gravity's magnitude and direction, say). A level equal to the base
+is the base level (every axis shares it; it is not repeated). Sweep keys may not also be
+grid keys; they may be drawn by the Monte Carlo block (its draws are cases of their own).
+**How the parts combine**: without a sweep, the nominal plus grid x Monte Carlo draws (or
+the grid alone), as before; with a sweep, the study's cases are the nominal plus ``grid x
+({base} U sweep levels U Monte Carlo draws)``: every grid point gets its own base case
+(the reference of every sweep, e.g. the PI's nominal when ``grid."controller.kind" =
+["mpc", "pi"]``), each sweep level and each draw. The Monte Carlo draws vary all their
+keys at once, at the base of every sweep key.
+
+**Distributions** (``[monte_carlo.distributions]``): ``normal`` (``std``, optional
+``mean``, default 0), ``uniform`` (``low``, ``high``), ``log_uniform`` (``low``, ``high``
+> 0: uniform in log, for scales such as time constants and resistances) on real-valued
+keys; ``choice`` (``values``: a list of distinct values, drawn with equal probability) on
+any key (flags, bit counts, categories).
+
 **Validation, at load, before any case is built.** Every key and every value is checked
 and an error names the dotted key and the value: the base configuration (built once,
 controller included); each grid value once, set into the base (so each axis value is
 checked, not each case; values of the controller and the predictor model are built); the
 Monte Carlo samples through their smallest and largest draws (every constraint on a
-single key is an interval); and keys that constrain each other (the truth rig, the
-predictor errors and the mesh; Ts, p, m and the duration) in every combination of their
-varied values, when there are at most :data:`COMBINATIONS_CHECKED` of them. The case count
-is known from the axes without building a case, and a study of more than ``max_cases``
-cases (default :data:`DEFAULT_MAX_CASES`) fails at once.
+single key is an interval; a ``choice`` through each value); each sweep level once; keys
+that constrain each other (the truth rig, the predictor errors and the mesh; Ts, p, m and
+the duration) in every combination of their grid and Monte Carlo values, when there are
+at most :data:`COMBINATIONS_CHECKED` of them. The case count is known from the axes
+without building a case, and a study of more than ``max_cases`` cases (default
+:data:`DEFAULT_MAX_CASES`) fails at once.
 """
 
 from __future__ import annotations
@@ -80,6 +109,7 @@ from studies.metrics import METRIC_UNITS
 __all__ = [
     "COMBINATIONS_CHECKED",
     "DEFAULT_MAX_CASES",
+    "DISTRIBUTIONS",
     "STUDY_FORMAT",
     "Case",
     "StudySpec",
@@ -94,7 +124,23 @@ COMBINATIONS_CHECKED = 2_000
 #: The ``format`` of ``study.json``.
 STUDY_FORMAT = "flexlink-mpc study v2"
 
-_TOP_LEVEL = {"name", "description", "scheduler", "grid", "monte_carlo", "report", *DEFAULT_CONFIG}
+_TOP_LEVEL = {
+    "name",
+    "description",
+    "scheduler",
+    "grid",
+    "sweep",
+    "monte_carlo",
+    "report",
+    *DEFAULT_CONFIG,
+}
+#: The Monte Carlo distributions, with their required and optional parameters.
+DISTRIBUTIONS: dict[str, tuple[set[str], set[str]]] = {
+    "normal": ({"std"}, {"mean"}),
+    "uniform": ({"low", "high"}, set()),
+    "log_uniform": ({"low", "high"}, set()),
+    "choice": ({"values"}, set()),
+}
 _DEFAULT_METRICS = ("settling_time_s", "residual_vibration_m", "peak_tip_deflection_m")
 # Keys whose values are built (controller and predictor model), not only normalised.
 _BUILT_KEYS = ("controller.", "predictor.n_modes", "predictor.coupling", "predictor.damping")
@@ -126,12 +172,19 @@ class Case:
         in ``config``).
     config : dict
         The configuration in normal form.
+    part : str
+        ``"grid"`` (the nominal, or a grid point at the base), ``"sweep"`` or
+        ``"monte_carlo"``.
+    sweep_key : str or None
+        The sweep axis of a ``"sweep"`` case (its dotted key, or the named axis).
     """
 
     case_id: str
     label: str
     variation: dict[str, Any]
     config: dict[str, Any]
+    part: str = "grid"
+    sweep_key: str | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,6 +200,9 @@ class StudySpec:
         The nominal case configuration, in normal form.
     grid : dict[str, list]
         Dotted key -> distinct normalised values (Cartesian product).
+    sweep : dict[str, list[dict]]
+        Axis (a dotted key, or a named axis) -> its levels, each a dict of dotted key ->
+        normalised value (one key for a dotted-key axis); the base level left out.
     monte_carlo : dict
         ``n_cases``, ``seed``, ``distributions`` (dotted key -> spec); empty for none.
     metrics : tuple of str
@@ -161,16 +217,28 @@ class StudySpec:
     description: str
     base: dict[str, Any]
     grid: dict[str, list[Any]] = field(default_factory=dict)
+    sweep: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
     monte_carlo: dict[str, Any] = field(default_factory=dict)
     metrics: tuple[str, ...] = _DEFAULT_METRICS
     scheduler: str | None = None
     notes: tuple[str, ...] = ()
-    _samples: np.ndarray | None = field(default=None, repr=False)
+    _samples: list[list[Any]] | None = field(default=None, repr=False)
+
+    @property
+    def sweep_keys(self) -> list[str]:
+        """The dotted keys the sweeps set, in the order of their axes."""
+        return list(dict.fromkeys(k for levels in self.sweep.values() for lv in levels for k in lv))
 
     @property
     def varied_keys(self) -> list[str]:
-        """The dotted keys that vary across the cases, grid first."""
-        return [*self.grid, *self.monte_carlo.get("distributions", {})]
+        """The dotted keys that vary across the cases: grid, sweep, then Monte Carlo."""
+        drawn = self.monte_carlo.get("distributions", {})
+        return list(dict.fromkeys([*self.grid, *self.sweep_keys, *drawn]))
+
+    @property
+    def n_sweep_levels(self) -> int:
+        """Sweep levels over all axes (the base level not counted)."""
+        return sum(len(levels) for levels in self.sweep.values())
 
     @property
     def n_grid_points(self) -> int:
@@ -180,32 +248,40 @@ class StudySpec:
     @property
     def n_cases(self) -> int:
         """Distinct cases, from the axes (no case is built): the nominal, plus every grid
-        point (times the Monte Carlo samples), less the grid point equal to the nominal."""
-        samples = self.monte_carlo.get("n_cases", 1)
-        nominal_in_grid = not self.monte_carlo and all(
+        point times (its base with a sweep, the sweep levels and the Monte Carlo samples),
+        less the grid point equal to the nominal (see the module docstring)."""
+        samples = self.monte_carlo.get("n_cases", 0)
+        with_base = bool(self.sweep) or not self.monte_carlo
+        per_point = with_base + self.n_sweep_levels + samples
+        nominal_in_grid = with_base and all(
             get_key(self.base, k) in values for k, values in self.grid.items()
         )
-        return 1 + self.n_grid_points * samples - nominal_in_grid
+        return 1 + self.n_grid_points * per_point - nominal_in_grid
 
-    def _sample_rows(self) -> Iterator[dict[str, float]]:
-        if not self.monte_carlo:
-            yield {}
-            return
-        keys = list(self.monte_carlo["distributions"])
-        assert self._samples is not None
-        for row in self._samples:
-            yield {k: float(v) for k, v in zip(keys, row, strict=True)}
+    def _rows(self) -> Iterator[tuple[str, str | None, dict[str, Any]]]:
+        """(part, sweep axis, changes) at each grid point: base, sweep levels, draws."""
+        if self.sweep or not self.monte_carlo:
+            yield "grid", None, {}
+        for axis, levels in self.sweep.items():
+            for level in levels:
+                yield "sweep", axis, level
+        if self.monte_carlo:
+            keys = list(self.monte_carlo["distributions"])
+            assert self._samples is not None
+            for row in self._samples:
+                yield "monte_carlo", None, dict(zip(keys, row, strict=True))
 
     def iter_cases(self) -> Iterator[Case]:
         """Every distinct case, lazily, in a fixed order: the nominal first (label
-        ``"nominal"``), then the grid points (last key fastest), each crossed with the Monte
-        Carlo samples. A grid point equal to the nominal is the nominal (not repeated)."""
+        ``"nominal"``), then the grid points (last key fastest), each with its base (with a
+        sweep, or without Monte Carlo), its sweep levels (axis by axis) and its Monte Carlo
+        samples. A case equal to the nominal is the nominal (not repeated)."""
         base_id = config_id(self.base)
         yield Case(base_id, "nominal", {}, self.base)
         seen = {base_id}
         for point in itertools.product(*self.grid.values()):
-            for sample in self._sample_rows():
-                variation = dict(zip(self.grid, point, strict=True)) | sample
+            for part, axis, changes in self._rows():
+                variation = dict(zip(self.grid, point, strict=True)) | changes
                 config = copy.deepcopy(self.base)
                 for key, value in variation.items():
                     set_key(config, key, value)
@@ -214,7 +290,7 @@ class StudySpec:
                     continue
                 seen.add(cid)
                 label = ", ".join(f"{k}={_short(v)}" for k, v in variation.items())
-                yield Case(cid, label, variation, config)
+                yield Case(cid, label, variation, config, part, axis)
 
     def cases(self) -> list[Case]:
         """:meth:`iter_cases` as a list (for small studies; the runner iterates lazily)."""
@@ -228,6 +304,7 @@ class StudySpec:
             "description": self.description,
             "base": self.base,
             "grid": self.grid,
+            "sweep": self.sweep,
             "monte_carlo": self.monte_carlo,
             "metrics": list(self.metrics),
             "varied_keys": self.varied_keys,
@@ -239,9 +316,15 @@ def _short(value: Any) -> str:
     return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
-def _draw(rng: np.random.Generator, spec: dict[str, Any]) -> float:
-    if spec["kind"] == "normal":
+def _draw(rng: np.random.Generator, spec: dict[str, Any]) -> Any:
+    """One draw of a distribution (:data:`DISTRIBUTIONS`); one generator call each."""
+    kind = spec["kind"]
+    if kind == "normal":
         return float(spec.get("mean", 0.0) + spec["std"] * rng.standard_normal())
+    if kind == "log_uniform":
+        return float(math.exp(rng.uniform(math.log(spec["low"]), math.log(spec["high"]))))
+    if kind == "choice":
+        return copy.deepcopy(spec["values"][int(rng.integers(len(spec["values"])))])
     return float(rng.uniform(spec["low"], spec["high"]))
 
 
@@ -286,23 +369,28 @@ def _with(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
 
 def _check_distribution(key: str, spec: Any, base: dict[str, Any]) -> None:
     where = f"monte_carlo.distributions.{key}"
-    if not isinstance(get_key(base, key), float):
+    if not isinstance(spec, dict) or spec.get("kind") not in DISTRIBUTIONS:
         raise InputError(
-            f"{where}: only real-valued keys can be drawn, and {key} = "
-            f"{get_key(base, key)!r} is not one (vary it in [grid])"
+            f"{where}: must be a table with kind one of {sorted(DISTRIBUTIONS)}, got {spec!r}"
         )
-    if not isinstance(spec, dict) or spec.get("kind") not in ("normal", "uniform"):
-        raise InputError(
-            f"{where}: must be a table with kind = 'normal' or 'uniform', got {spec!r}"
-        )
-    needed = {"normal": {"std"}, "uniform": {"low", "high"}}[spec["kind"]]
-    allowed = needed | {"kind"} | ({"mean"} if spec["kind"] == "normal" else set())
+    needed, optional = DISTRIBUTIONS[spec["kind"]]
+    allowed = needed | optional | {"kind"}
     for name in spec:
         if name not in allowed:
             raise InputError(f"{where}.{name}: unknown key; expected {sorted(allowed)}")
     for name in needed:
         if name not in spec:
             raise InputError(f"{where}: missing {name}")
+    if spec["kind"] == "choice":
+        values = spec["values"]
+        if not isinstance(values, list) or len(values) < 2:
+            raise InputError(f"{where}.values: must be a list of 2 or more values, got {values!r}")
+        return
+    if not isinstance(get_key(base, key), float):
+        raise InputError(
+            f"{where}: only real-valued keys can be drawn from a {spec['kind']} distribution, "
+            f"and {key} = {get_key(base, key)!r} is not one (use kind = 'choice', or [grid])"
+        )
     for name in allowed - {"kind"}:
         value = spec.get(name, 0.0)
         if (
@@ -315,17 +403,104 @@ def _check_distribution(key: str, spec: Any, base: dict[str, Any]) -> None:
         raise InputError(
             f"{where}.std: must be > 0 (a fixed value belongs in [grid]), got {spec['std']!r}"
         )
-    if spec["kind"] == "uniform" and not spec["low"] < spec["high"]:
+    if spec["kind"] in ("uniform", "log_uniform") and not spec["low"] < spec["high"]:
         raise InputError(f"{where}: low must be below high, got {spec['low']}, {spec['high']}")
+    if spec["kind"] == "log_uniform" and not spec["low"] > 0:
+        raise InputError(f"{where}.low: must be > 0 for log_uniform, got {spec['low']!r}")
 
 
-def _count_text(grid: dict[str, list[Any]], n_mc: int) -> str:
+def _count_text(grid: dict[str, list[Any]], n_mc: int, n_levels: int = 0) -> str:
     parts = []
     if grid:
         parts.append("grid " + " x ".join(str(len(v)) for v in grid.values()))
-    if n_mc:
+    if n_levels:
+        inner = [f"1 base + {n_levels} sweep levels"]
+        if n_mc:
+            inner.append(f"{n_mc} Monte Carlo samples")
+        parts.append("(" + " + ".join(inner) + ")")
+    elif n_mc:
         parts.append(f"{n_mc} Monte Carlo samples")
     return " x ".join(parts) + " + the nominal" if parts else "the nominal"
+
+
+def _checked(base: dict[str, Any], changes: dict[str, Any], where: str) -> dict[str, Any]:
+    """The base with ``changes`` in normal form (built when a built key changes), errors
+    under ``where``."""
+    try:
+        config = normalise_config(_with(base, changes))
+        if any(key.startswith(_BUILT_KEYS) for key in changes):
+            from studies.build import build_run
+
+            build_run(config, check_memory=False)
+    except InputError as err:
+        kind = InputTypeError if isinstance(err, TypeError) else InputError
+        raise kind(f"{where}: {err}") from None
+    return config
+
+
+def _normal_choice(
+    base: dict[str, Any], key: str, spec: dict[str, Any], notes: list[str]
+) -> dict[str, Any]:
+    """A distribution with a ``choice``'s values normalised and checked, each once."""
+    if spec["kind"] != "choice":
+        return spec
+    where = f"monte_carlo.distributions.{key}.values"
+    distinct: list[Any] = []
+    for i, value in enumerate(spec["values"]):
+        normal = get_key(_checked(base, {key: value}, f"{where}[{i}] = {value!r}"), key)
+        if normal in distinct:
+            notes.append(f"{where}: {value!r} repeats a value of the list; drawn as one")
+            continue
+        distinct.append(normal)
+    if len(distinct) < 2:
+        raise InputError(f"{where}: must hold 2 or more distinct values, got {spec['values']!r}")
+    return {"kind": "choice", "values": distinct}
+
+
+def _sweep(
+    raw: dict[str, Any],
+    base: dict[str, Any],
+    grid: dict[str, Any],
+    mc: dict[str, Any],
+    notes: list[str],
+) -> dict[str, list[dict[str, Any]]]:
+    """The validated sweep axes: axis -> levels (dotted key -> normalised value), each
+    level once, the base level left out (see the module docstring)."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    seen: list[dict[str, Any]] = []
+    for axis, values in raw.items():
+        named = all(isinstance(v, dict) for v in values)
+        if named:
+            if "." in axis and get_key(base, axis, None) is not None:
+                raise InputError(
+                    f"sweep.{axis}: a configuration key takes a list of values, not tables"
+                )
+            levels_in = values
+        else:
+            _check_leaf(base, axis, "sweep")
+            levels_in = [{axis: v} for v in values]
+        levels: list[dict[str, Any]] = []
+        for i, changes in enumerate(levels_in):
+            where = f"sweep.{axis}[{i}] = {values[i]!r}"
+            if not changes:
+                raise InputError(f"{where}: a level must set at least one key")
+            for key in changes:
+                _check_leaf(base, key, f"sweep.{axis}[{i}]" if named else "sweep")
+                if key in grid:
+                    raise InputError(f"sweep.{axis}: {key} is also varied in [grid]")
+            config = _checked(base, changes, where)
+            normal = {key: get_key(config, key) for key in changes}
+            if all(get_key(base, k) == v for k, v in normal.items()):
+                notes.append(f"sweep.{axis}: {values[i]!r} is the base level; not repeated")
+                continue
+            if normal in seen:
+                notes.append(f"sweep.{axis}: {values[i]!r} repeats a sweep level; run once")
+                continue
+            seen.append(normal)
+            levels.append(normal)
+        if levels:
+            out[axis] = levels
+    return out
 
 
 def _check_max_cases(max_cases: Any) -> int:
@@ -399,15 +574,26 @@ def study_from_dict(
     n_mc = mc.get("n_cases")
     if mc and (isinstance(n_mc, bool) or not isinstance(n_mc, int) or n_mc < 1):
         raise InputError(f"monte_carlo.n_cases: must be an integer >= 1, got {n_mc!r}")
-    upper = 1 + math.prod(len(v) for v in raw_grid.values()) * (n_mc or 1)
+    raw_sweep = data.get("sweep", {})
+    if not isinstance(raw_sweep, dict):
+        raise InputTypeError(
+            f"sweep: must be a table of dotted keys to value lists, got {raw_sweep!r}"
+        )
+    for key, values in raw_sweep.items():
+        if not isinstance(values, list) or not values:
+            raise InputError(f"sweep.{key}: must be a non-empty list of values, got {values!r}")
+    n_levels = sum(len(v) for v in raw_sweep.values())
+    per_point = (1 if raw_sweep or not mc else 0) + n_levels + (n_mc or 0)
+    upper = 1 + math.prod(len(v) for v in raw_grid.values()) * per_point
     if upper > max_cases:
         raise InputError(
             f"max_cases: study {name!r} has {upper:,} cases "
-            f"({_count_text(raw_grid, n_mc or 0)}), "
+            f"({_count_text(raw_grid, n_mc or 0, n_levels)}), "
             f"more than max_cases = {max_cases:,}; raise it (--max-cases) to run it"
         )
 
     # ---- the base, the structure of the axes
+    notes: list[str] = []
     base = normalise_config({k: v for k, v in data.items() if k in DEFAULT_CONFIG})
     for key in raw_grid:
         _check_leaf(base, key, "grid")
@@ -429,11 +615,11 @@ def study_from_dict(
             if key in raw_grid:
                 raise InputError(f"monte_carlo.distributions.{key}: also varied in [grid]")
             _check_distribution(key, dist, base)
+        dists = {k: _normal_choice(base, k, d, notes) for k, d in dists.items()}
         mc = {"n_cases": n_mc, "seed": seed, "distributions": dists}
 
     # ---- every axis value once: normalised (0 == 0.0), merged when repeated, checked
     grid: dict[str, list[Any]] = {}
-    notes: list[str] = []
     for key, values in raw_grid.items():
         distinct: list[Any] = []
         for i, value in enumerate(values):
@@ -453,15 +639,21 @@ def study_from_dict(
             distinct.append(normal)
         grid[key] = distinct
 
+    sweep = _sweep(raw_sweep, base, raw_grid, mc, notes)
+
     samples = None
+    extremes: dict[str, list[Any]] = {}
     if mc:
         rng = np.random.default_rng(mc["seed"])
         keys = list(mc["distributions"])
-        samples = np.array(
-            [[_draw(rng, mc["distributions"][k]) for k in keys] for _ in range(mc["n_cases"])]
-        )
+        samples = [[_draw(rng, mc["distributions"][k]) for k in keys] for _ in range(mc["n_cases"])]
         for j, key in enumerate(keys):
-            for value in (samples[:, j].min(), samples[:, j].max()):
+            drawn = [row[j] for row in samples]
+            if mc["distributions"][key]["kind"] == "choice":
+                extremes[key] = list(mc["distributions"][key]["values"])  # checked already
+                continue
+            extremes[key] = sorted({min(drawn), max(drawn)})
+            for value in extremes[key]:
                 try:
                     normalise_config(_with(base, {key: float(value)}))
                 except InputError as err:
@@ -474,10 +666,7 @@ def study_from_dict(
     from studies.build import build_run
 
     build_run(base)
-    axes = dict(grid)
-    if samples is not None:
-        for j, key in enumerate(mc["distributions"]):
-            axes[key] = sorted({float(samples[:, j].min()), float(samples[:, j].max())})
+    axes = dict(grid) | extremes
     for group in _GROUPS:
         keys = [k for k in axes if _group(k) == group]
         if len(keys) < 2 or math.prod(len(axes[k]) for k in keys) > COMBINATIONS_CHECKED:
@@ -495,6 +684,7 @@ def study_from_dict(
         description=description,
         base=base,
         grid=grid,
+        sweep=sweep,
         monte_carlo=mc,
         metrics=tuple(metrics),
         scheduler=scheduler,

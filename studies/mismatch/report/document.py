@@ -109,22 +109,78 @@ def _varied(study: dict[str, Any], params: list[Parameter]) -> list[str]:
             values = [json.dumps(v) if isinstance(v, list) else v for v in study["grid"][p.key]]
             how = "grid: " + ", ".join(p.format(v, signed=False) for v in values)
         else:
-            d, scale = dists[p.key], 100.0 if p.relative else 1.0
+            how = _swept(study, p) if p.key not in dists else ""
+            d, scale = dists.get(p.key), 100.0 if p.relative else 1.0
             u = f" {p.unit}" if p.unit else ""
-            if d["kind"] == "normal":
+            if d is None:
+                pass
+            elif d["kind"] == "normal":
                 mean, std = d.get("mean", 0.0) * scale, d["std"] * scale
                 how = f"normal, mean {mean:.3g}{u}, std {std:.3g}{u}"
+            elif d["kind"] == "choice":
+                how = "choice of " + ", ".join(p.format(v, signed=False) for v in d["values"])
             else:
-                how = f"uniform on [{d['low'] * scale:.3g}, {d['high'] * scale:.3g}]{u}"
+                kind = "log-uniform" if d["kind"] == "log_uniform" else "uniform"
+                how = f"{kind} on [{d['low'] * scale:.3g}, {d['high'] * scale:.3g}]{u}"
+            if d is not None and _swept(study, p):
+                how = f"{_swept(study, p)}; Monte Carlo: {how}"
         rows.append([f"{p.name} (`{p.key}`)", how, p.format(p.nominal, signed=False), p.kind])
     lines = markdown_table(["parameter", "values", "nominal", "treated as"], rows)
     if study["grid"]:
         lines += ["", "Grid values are crossed (Cartesian product)."]
+    if study.get("sweep"):
+        lines += [
+            "",
+            f"Sweeps: {len(study['sweep'])} axes, {sum(map(len, study['sweep'].values()))} "
+            "levels, each axis varied alone with every other key at the base (one factor "
+            "at a time)" + (", crossed with the grid" if study["grid"] else "") + "; the "
+            "Monte Carlo draws are cases of their own (grid x (base, sweep levels, draws)).",
+        ]
     if study["monte_carlo"]:
         mc = study["monte_carlo"]
         lines += ["", f"Monte Carlo: {mc['n_cases']} samples, seed {mc['seed']}"
                   + (", crossed with the grid." if study["grid"] else ".")]  # fmt: skip
     return lines
+
+
+def _swept(study: dict[str, Any], p: Parameter) -> str:
+    """How the sweeps vary a key: ``"sweep: 1, 2, 3"`` (levels of its own axis and of the
+    named axes that set it), or ``""``."""
+    values = []
+    for axis, levels in (study.get("sweep") or {}).items():
+        for level in levels:
+            if p.key in level:
+                text = p.format(level[p.key], signed=False)
+                values.append(text if axis == p.key else f"{text} ({axis})")
+    return "sweep: " + ", ".join(values) if values else ""
+
+
+def _monte_carlo_part(
+    table: pd.DataFrame, study: dict[str, Any], out: Path
+) -> tuple[list[str], pd.DataFrame]:
+    """The correlation ranking of a sweep study's Monte Carlo draws, per grid point."""
+    from studies.mismatch.report.sweeps import _groups
+
+    drawn = list(study["monte_carlo"].get("distributions", {}))
+    mc_study = {**study, "grid": {}, "sweep": {}, "varied_keys": drawn}
+    lines, frames = [], []
+    for name, group in _groups(table, study):
+        sub = group[group.part == "monte_carlo"]  # the base has inf slew rates, R
+        if (sub.part == "monte_carlo").sum() < 3:
+            continue
+        params = study_parameters(sub, mc_study)
+        ranking = rank_parameters(sub, mc_study, params)
+        frames.append(ranking.assign(group=name))
+        counts = sub[sub.part == "monte_carlo"].status.value_counts()
+        lines += [f"### Monte Carlo{', ' + name if name else ''}", "",
+                  f"{int((sub.part == 'monte_carlo').sum())} draws: "
+                  + ", ".join(f"{s} {counts.get(s, 0)}" for s in STATUSES) + ".", "",
+                  *_ranking(mc_study, ranking)[:-2], ""]  # fmt: skip
+    ranking = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+    ranking.to_csv(out / "ranking.csv", index=False)
+    if lines:
+        lines += ["As CSV: [ranking.csv](ranking.csv) (column `group`).", ""]
+    return lines or ["No Monte Carlo draws."], ranking
 
 
 def _outcomes(table: pd.DataFrame, study: dict[str, Any]) -> list[str]:
@@ -252,6 +308,8 @@ def write_report(results_dir: str | Path, *_legacy: Any, recording: bool = True)
     figures.mkdir(parents=True, exist_ok=True)
     for stale in figures.glob("*.png"):
         stale.unlink()
+    if study["sweep"]:
+        return _write_sweep_report(out, study, table, params, recording)
     ranking = rank_parameters(table, study, params)
     ranking.to_csv(out / "ranking.csv", index=False)
     boundaries = stability_boundaries(table, study, params)
@@ -376,6 +434,67 @@ def write_report(results_dir: str | Path, *_legacy: Any, recording: bool = True)
         md += [f"- the per-case files are not kept with a shipped copy (docs/studies/): "
                f"`python -m studies mismatch {study['name']} --out <this folder's parent>` "
                "regenerates them"]  # fmt: skip
+    report = out / "report.md"
+    report.write_text(re.sub(r"\n{3,}", "\n\n", "\n".join(md)).rstrip() + "\n")
+    _log.info("wrote %s", report)
+    return report
+
+
+def _write_sweep_report(
+    out: Path,
+    study: dict[str, Any],
+    table: pd.DataFrame,
+    params: list[Parameter],
+    recording: bool,
+) -> Path:
+    """``report.md`` of a study with sweeps: the sweep axes one at a time (tables, figures,
+    first degrading and failing levels; :mod:`studies.mismatch.report.sweeps`), the Monte
+    Carlo ranking per controller, the cases and the best, nominal and worst runs."""
+    from studies.mismatch.report.sweeps import axis_names, sweep_section
+
+    names = axis_names(study, params)
+    sweep_md, headline = sweep_section(table, study, out, names)
+    mc_md, _ = _monte_carlo_part(table, study, out) if study["monte_carlo"] else (
+        ["No Monte Carlo block."], None)  # fmt: skip
+    for stale in ("stability.csv",) if not study["monte_carlo"] else ():
+        (out / stale).unlink(missing_ok=True)
+    best, worst = best_and_worst(table)
+    nominal = table[table.nominal.astype(bool) & (table.status != "failed")]
+    roles = {role: (pretty(row, params), row) for role, row in (
+        ("best", best), ("nominal", nominal.iloc[0] if len(nominal) else None), ("worst", worst)
+    ) if row is not None}  # fmt: skip
+    summary = summary_runs(roles, out, out / "figures" / "summary_runs.png", recording)
+    metrics = [m for m in study["metrics"] or RANKED_METRICS if m in table]
+
+    md = [f"# Study `{study['name']}`", ""]
+    md += [study["description"].strip(), ""] if study["description"].strip() else []
+    md += ["## Setup", "", *_setup(study), "", "## What varied", "", *_varied(study, params), ""]
+    md += ["## Headline", "", *headline, "",
+           "_Generated from the results: the axis that degrades each metric at the mildest "
+           "listed level, and the first failing level of every axis that fails (method in "
+           "the next section)._", ""]  # fmt: skip
+    md += ["## Outcomes", "", *_outcomes(table, study), ""]
+    md += ["## One imperfection at a time", "", *sweep_md]
+    md += ["## All together: Monte Carlo", "", *mc_md]
+    md += ["## Cases", ""]
+    table_metrics = list(dict.fromkeys([*metrics, *TABLE_EXTRA]))
+    md += _case_table(table, params[:0], table_metrics) if len(table) else ["No results."]
+    md += ["", "Case labels and every configuration key: [cases.csv](cases.csv) (columns "
+           "`part`, `sweep_key`), or `studies.mismatch.load_results(folder)`.", ""]  # fmt: skip
+    md += ["## Best, nominal and worst cases", ""]
+    if roles:
+        header = ["role", "case", "id", "status", *[metric_header(m) for m in RANKED_METRICS]]
+        rows = [
+            [role, label, f"`{r['case_id']}`", r["status"],
+             *[_metric_text(r, m) for m in RANKED_METRICS]]
+            for role, (label, r) in roles.items()
+        ]  # fmt: skip
+        md += [*markdown_table(header, rows), ""]
+    if summary["figure"] is not None:
+        md += [f"![best, nominal and worst](figures/{summary['figure'].name})", ""]
+    if summary["rrd"] is not None:
+        md += ["Rerun recording of the three runs: [summary.rrd](summary.rrd).", ""]
+    md += [f"- {note}" for note in summary["notes"]]
     report = out / "report.md"
     report.write_text(re.sub(r"\n{3,}", "\n\n", "\n".join(md)).rstrip() + "\n")
     _log.info("wrote %s", report)

@@ -55,6 +55,21 @@ _KEY_NAMES = {
     "manoeuvre.move_time": ("move time", "s"),
     "manoeuvre.noise_std": ("sensor noise std [v_theta, v_oc]", "V"),
     "manoeuvre.seed": ("noise seed", ""),
+    # The imperfections (docs/modeling.md I1-I7).
+    "loop.delay": ("computational delay (I1)", "s"),
+    "loop.v_theta_bits": ("encoder ADC bits (I2)", "bits"),
+    "loop.v_oc_bits": ("sensor ADC bits (I2)", "bits"),
+    "truth.amplifier.motor_time_constant": ("motor amplifier time constant (I3)", "s"),
+    "truth.amplifier.motor_slew_rate": ("motor amplifier slew rate (I3)", "V/s"),
+    "truth.amplifier.piezo_time_constant": ("piezo amplifier time constant (I3)", "s"),
+    "truth.amplifier.piezo_slew_rate": ("piezo amplifier slew rate (I3)", "V/s"),
+    "truth.hub.coulomb_friction": ("hub Coulomb friction (I4)", "N m"),
+    "truth.hub.breakaway_torque": ("hub breakaway torque (I4)", "N m"),
+    "truth.gravity": ("gravity in the plane (I5)", "m/s^2"),
+    "truth.gravity_direction": ("gravity direction (I5)", "rad"),
+    "truth.film_mechanics": ("film mass and stiffness (I6)", ""),
+    "predictor.film_mechanics": ("films known to the predictor (I6)", ""),
+    "truth.sensor.input_resistance": ("sensor input resistance (I7)", "ohm"),
 }
 #: The nominal value of a key that neither the base nor the case gives (the paper rig's).
 DEFAULT = "default"
