@@ -253,10 +253,35 @@ class StudySpec:
         samples = self.monte_carlo.get("n_cases", 0)
         with_base = bool(self.sweep) or not self.monte_carlo
         per_point = with_base + self.n_sweep_levels + samples
-        nominal_in_grid = with_base and all(
-            get_key(self.base, k) in values for k, values in self.grid.items()
-        )
-        return 1 + self.n_grid_points * per_point - nominal_in_grid
+        base_in_grid = all(get_key(self.base, k) in values for k, values in self.grid.items())
+        # Draws that repeat a case (a choice draws the same values twice, or the base's):
+        # at every grid point; draws at the base repeat the grid point's base case where it
+        # has one, else all but the first of them.
+        repeats, at_base = self._draw_repeats
+        points = self.n_grid_points
+        bases = points if with_base else int(base_in_grid)
+        at_base_repeats = bases * at_base + (points - bases) * max(at_base - 1, 0)
+        n = 1 + points * (per_point - repeats) - at_base_repeats
+        return n - (with_base and base_in_grid)
+
+    @property
+    def _draw_repeats(self) -> tuple[int, int]:
+        """(draws equal to an earlier draw or to a sweep level, draws equal to the base)."""
+        if not self.monte_carlo or self._samples is None:
+            return 0, 0
+        keys = list(self.monte_carlo["distributions"])
+        levels = [level for levels in self.sweep.values() for level in levels]
+        seen: list[dict[str, Any]] = []
+        repeats = at_base = 0
+        for row in self._samples:
+            diff = {k: v for k, v in zip(keys, row, strict=True) if v != get_key(self.base, k)}
+            if not diff:
+                at_base += 1
+            elif diff in seen or any(diff == level for level in levels):
+                repeats += 1
+            else:
+                seen.append(diff)
+        return repeats, at_base
 
     def _rows(self) -> Iterator[tuple[str, str | None, dict[str, Any]]]:
         """(part, sweep axis, changes) at each grid point: base, sweep levels, draws."""
@@ -409,7 +434,9 @@ def _check_distribution(key: str, spec: Any, base: dict[str, Any]) -> None:
         raise InputError(f"{where}.low: must be > 0 for log_uniform, got {spec['low']!r}")
 
 
-def _count_text(grid: dict[str, list[Any]], n_mc: int, n_levels: int = 0) -> str:
+def _count_text(
+    grid: dict[str, list[Any]], n_mc: int, n_levels: int = 0, nominal_apart: bool = True
+) -> str:
     parts = []
     if grid:
         parts.append("grid " + " x ".join(str(len(v)) for v in grid.values()))
@@ -420,7 +447,9 @@ def _count_text(grid: dict[str, list[Any]], n_mc: int, n_levels: int = 0) -> str
         parts.append("(" + " + ".join(inner) + ")")
     elif n_mc:
         parts.append(f"{n_mc} Monte Carlo samples")
-    return " x ".join(parts) + " + the nominal" if parts else "the nominal"
+    if not parts:
+        return "the nominal"
+    return " x ".join(parts) + (" + the nominal" if nominal_apart else ", the nominal the base")
 
 
 def _checked(base: dict[str, Any], changes: dict[str, Any], where: str) -> dict[str, Any]:
@@ -584,11 +613,13 @@ def study_from_dict(
             raise InputError(f"sweep.{key}: must be a non-empty list of values, got {values!r}")
     n_levels = sum(len(v) for v in raw_sweep.values())
     per_point = (1 if raw_sweep or not mc else 0) + n_levels + (n_mc or 0)
-    upper = 1 + math.prod(len(v) for v in raw_grid.values()) * per_point
+    # The nominal is a case of its own unless it is the base of the (only) grid point.
+    nominal_apart = not (raw_sweep and not raw_grid)
+    upper = nominal_apart + math.prod(len(v) for v in raw_grid.values()) * per_point
     if upper > max_cases:
         raise InputError(
             f"max_cases: study {name!r} has {upper:,} cases "
-            f"({_count_text(raw_grid, n_mc or 0, n_levels)}), "
+            f"({_count_text(raw_grid, n_mc or 0, n_levels, nominal_apart)}), "
             f"more than max_cases = {max_cases:,}; raise it (--max-cases) to run it"
         )
 
