@@ -214,6 +214,14 @@ def test_the_report_has_the_sweep_sections(folder) -> None:
     for axis in ("loop_delay", "stiction"):
         assert (out / "figures" / f"sweep_{axis}.png").stat().st_size > 10_000
     assert "MPC:" in report and "PI:" in report
+    # The residual oscillation is the tip's RMS about its mean over the last second of the
+    # saved trajectory; without a static deflection (no gravity) it is the residual
+    # vibration less the mean's share: sqrt(rv^2 - mean^2) <= rv (to round-off).
+    table = load_results(out).set_index("case_id")
+    for row in rows.itertuples():
+        rv = table.loc[row.case_id, "residual_vibration_m"]
+        assert 0.0 <= row.residual_oscillation_m <= rv * (1 + 1e-12)
+    assert "without one" not in report  # every trajectory was there
 
 
 # ------------------------------------------------------------------ thresholds
@@ -226,14 +234,14 @@ def _table(levels: list[tuple[str, float, float, float, str, str]]) -> pd.DataFr
             "case_id": f"c{i}", "status": status, "reason": reason,
             "part": "grid" if i == 0 else "sweep", "sweep_key": None if i == 0 else DELAY,
             DELAY: 0.001 * i, "settling_time_s": settle, "peak_tip_deflection_m": peak,
-            "residual_vibration_m": residual,
+            "residual_oscillation_m": residual,
         })  # fmt: skip
     return pd.DataFrame(rows)
 
 
 def test_thresholds_and_first_levels() -> None:
-    """Settling +10 %, peak tip +10 %, residual x2 above a 0.1 mm floor; a limit cycle
-    fails (and degrades every metric)."""
+    """Settling +10 %, peak tip +10 %, residual oscillation x2 above a 0.1 mm floor; a
+    limit cycle fails (and degrades every metric)."""
     study = {
         "base": {"loop": {"delay": 0.0}},
         "grid": {},
@@ -253,11 +261,11 @@ def test_thresholds_and_first_levels() -> None:
     assert list(rows.outcome) == ["ok", "ok", "ok", "ok", "not settled", "limit cycle"]
     assert list(rows.settling_time_s_degraded) == [False, False, True, False, True, True]
     assert list(rows.peak_tip_deflection_m_degraded) == [False, False, False, True, True, True]
-    assert list(rows.residual_vibration_m_degraded) == [False, False, True, True, True, True]
+    assert list(rows.residual_oscillation_m_degraded) == [False, False, True, True, True, True]
     first = first_levels(rows).iloc[0]
     assert first.settling_time_s_first == "0.002" and first.settling_time_s_position == 2
     assert first.peak_tip_deflection_m_first == "0.003"
-    assert first.residual_vibration_m_first == "0.002"
+    assert first.residual_oscillation_m_first == "0.002"
     assert first.first_failing == "0.004" and first.first_failing_class == "not settled"
     headline = "\n".join(sweep_headline(first_levels(rows), {DELAY: "delay"}))
     assert "delay at 0.002 (level 2 of 5" in headline

@@ -9,8 +9,13 @@ point's base case: every imperfection off). The cases are grouped by grid point 
 ``controller.kind``: MPC and PI side by side); each level is compared with the base case of
 its own group. Stated in :data:`THRESHOLDS` and the report:
 
+* the metrics: settling time, peak tip deflection and the *residual oscillation*, the RMS
+  of the tip deflection about its mean over the last second, from the saved trajectory
+  (``residual_vibration_m`` is the RMS about zero, so a static deflection such as gravity's
+  sag would count as vibration; where no trajectory was saved, that value stands in, and
+  the report says how many);
 * a metric *degrades* at a level when it exceeds the base's by its threshold: settling time
-  +10 %, peak tip deflection +10 %, residual vibration x2 and above 0.1 mm RMS (a floor:
+  +10 %, peak tip deflection +10 %, residual oscillation x2 and above 0.1 mm RMS (a floor:
   the ideal loop's is numerically zero); a level that fails (below), or a metric of NaN
   (never settled), degrades every metric;
 * a level *fails* when its case is not ``ok`` or never settles into the 2 % band:
@@ -34,7 +39,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from studies.mismatch.report.text import fmt, markdown_table, metric_header, metric_label, slug
+from studies.mismatch.report.text import fmt, markdown_table, metric_label, slug
 
 __all__ = [
     "SWEEP_METRICS",
@@ -49,17 +54,54 @@ __all__ = [
 
 #: metric -> (kind, value, floor): "relative" degrades above base * (1 + value), "factor"
 #: above base * value, and in either case only above ``floor`` (SI units). The floor of the
-#: residual vibration, 0.1 mm RMS (1e-4 L), is where tip vibration starts to matter on this
+#: residual oscillation, 0.1 mm RMS (1e-4 L), is where tip vibration starts to matter on this
 #: rig (the ideal loop's is about 1e-5 mm, numerically zero, so any imperfection would
 #: otherwise "double" it).
 THRESHOLDS: dict[str, tuple[str, float, float]] = {
     "settling_time_s": ("relative", 0.10, 0.0),
     "peak_tip_deflection_m": ("relative", 0.10, 0.0),
-    "residual_vibration_m": ("factor", 2.0, 1e-4),
+    "residual_oscillation_m": ("factor", 2.0, 1e-4),
 }
+#: The window of the residual oscillation, s (that of ``residual_vibration_m``).
+RESIDUAL_WINDOW = 1.0
 #: The metrics of the sweep tables and figures, in order.
 SWEEP_METRICS: tuple[str, ...] = tuple(THRESHOLDS)
 BASE_LABEL = "base"
+
+
+def _label(metric: str) -> tuple[str, str, float]:
+    """(name, display unit, factor from SI) of a sweep metric."""
+    if metric == "residual_oscillation_m":
+        return "residual oscillation", "mm", 1e3
+    return metric_label(metric)
+
+
+def _header(metric: str) -> str:
+    name, unit, _ = _label(metric)
+    return f"{name} ({unit})"
+
+
+def residual_oscillation(table: pd.DataFrame, results_dir: Path | None) -> pd.Series:
+    """Per row: the RMS of the tip deflection about its mean over the last
+    :data:`RESIDUAL_WINDOW` of the saved trajectory, m; ``residual_vibration_m`` where the
+    trajectory is not there (its ``attrs["stand_ins"]`` counts those)."""
+    from studies.trajectory import Trajectory
+
+    values, stand_ins = [], 0
+    for row in table.itertuples():
+        path = None
+        if results_dir is not None and isinstance(row.trajectory, str):
+            path = Path(results_dir) / row.trajectory
+        if path is not None and path.exists():
+            traj = Trajectory.load(path)
+            final = traj.time >= traj.time[-1] - RESIDUAL_WINDOW - 1e-12
+            values.append(float(np.std(traj.tip_deflection[final])))
+        else:
+            values.append(float(row.residual_vibration_m))
+            stand_ins += 1
+    out = pd.Series(values, index=table.index, dtype=float)
+    out.attrs["stand_ins"] = stand_ins
+    return out
 
 
 def threshold_text(metric: str) -> str:
@@ -67,7 +109,7 @@ def threshold_text(metric: str) -> str:
     kind, value, floor = THRESHOLDS[metric]
     text = f"+{value * 100:.0f} %" if kind == "relative" else f"x{value:g}"
     if floor:
-        _, unit, factor = metric_label(metric)
+        _, unit, factor = _label(metric)
         text += f" and > {floor * factor:g} {unit}"
     return text
 
@@ -217,7 +259,7 @@ def sweep_headline(first: pd.DataFrame, names: dict[str, str]) -> list[str]:
         return ["No sweep result."]
     lines = []
     for metric in SWEEP_METRICS:
-        label = metric_label(metric)[0]
+        label = _label(metric)[0]
         lines.append(f"- **{label}** (degraded: {threshold_text(metric)} over the base):")
         for group, sub in first.groupby("group", sort=False):
             order = sub.assign(
@@ -263,7 +305,7 @@ def sweep_figure(rows: pd.DataFrame, axis: str, title: str, path: Path) -> None:
     fig, axes = plt.subplots(1, len(SWEEP_METRICS), figsize=(4.2 * len(SWEEP_METRICS), 3.4))
     markers = {"unstable": "x", "limit cycle": "x", "not settled": "^", "failed": "s"}
     for ax, metric in zip(axes, SWEEP_METRICS, strict=True):
-        name, unit, factor = metric_label(metric)
+        name, unit, factor = _label(metric)
         for i, (group, g) in enumerate(sub.groupby("group", sort=False)):
             colour = f"C{i}"
             ok = g[g["outcome"] == "ok"]
@@ -300,7 +342,10 @@ def sweep_section(
     """The report's sweep section and its headline (Markdown lines); writes
     ``sweeps.csv`` (every row of :func:`sweep_table`), ``sweep_thresholds.csv``
     (:func:`first_levels`) and ``figures/sweep_<axis>.png``."""
-    frames = [sweep_table(table, study, axis) for axis in study["sweep"]]
+    swept = table[table.part.isin(["grid", "sweep"])].copy()
+    oscillation = residual_oscillation(swept, out)
+    swept["residual_oscillation_m"] = oscillation
+    frames = [sweep_table(swept, study, axis) for axis in study["sweep"]]
     rows = pd.concat([f for f in frames if len(f)], ignore_index=True) if any(
         len(f) for f in frames) else pd.DataFrame()  # fmt: skip
     if rows.empty:
@@ -313,15 +358,24 @@ def sweep_section(
         "study lists them (mild to severe), after the base level (every imperfection off). "
         "Each level is compared with the base case of its own controller. A metric is "
         "*degraded* when it exceeds the base's by: "
-        + ", ".join(f"{metric_header(m)} {threshold_text(m)}" for m in SWEEP_METRICS)
+        + ", ".join(f"{_header(m)} {threshold_text(m)}" for m in SWEEP_METRICS)
         + ". A level *fails* when its case is unstable (a divergence criterion), in a limit "
         "cycle (a sustained oscillation above 1 % of L), failed (the plant or controller "
         "raised) or never settled into the 2 % band; a failing level degrades every metric. "
-        "Ratios are to the base; `fails`: the level failed. Every row: "
+        "Residual oscillation: the RMS tip deflection about its mean over the last second "
+        "(a static deflection such as gravity's sag is not vibration), from the saved "
+        "trajectories"
+        + (
+            f" ({oscillation.attrs['stand_ins']} case(s) without one: their residual vibration "
+            "about zero instead)"
+            if oscillation.attrs["stand_ins"]
+            else ""
+        )
+        + ". Ratios are to the base; `fails`: the level failed. Every row: "
         "[sweeps.csv](sweeps.csv); first levels: [sweep_thresholds.csv](sweep_thresholds.csv).",
         "",
     ]
-    header = ["first level", *[metric_header(m) for m in SWEEP_METRICS], "fails at"]
+    header = ["first level", *[_header(m) for m in SWEEP_METRICS], "fails at"]
     summary = []
     for r in first.itertuples():
         cells = [
@@ -346,7 +400,7 @@ def sweep_section(
         for r in sub.itertuples():
             cells = []
             for m in SWEEP_METRICS:
-                _, _, factor = metric_label(m)
+                _, _, factor = _label(m)
                 value = getattr(r, m)
                 ratio = getattr(r, f"{m}_ratio")
                 text = fmt(value * factor) if math.isfinite(value) else "NaN"
@@ -357,7 +411,7 @@ def sweep_section(
             table_rows.append([r.level, r.group, r.outcome, *cells, f"`{r.case_id}`"])
         md += markdown_table(
             ["level", "controller" if "controller.kind" in study["grid"] else "group",
-             "outcome", *[metric_header(m) for m in SWEEP_METRICS], "case"],
+             "outcome", *[_header(m) for m in SWEEP_METRICS], "case"],
             table_rows,
         )  # fmt: skip
         md += ["", f"![{title}](figures/{path.name})", ""]
