@@ -152,8 +152,22 @@ def sweep_levels(study: dict[str, Any], axis: str) -> list[tuple[str, dict[str, 
         for part in key.split("."):
             node = node.get(part) if isinstance(node, dict) else None
         base[key] = node
-    out = [(f"{BASE_LABEL} ({_level_label(base, axis)})", base)]
-    return out + [(_level_label(level, axis), level) for level in levels]
+    # A named axis's labels show the keys that differ between its levels (a key set to
+    # the same value by every level, e.g. stiction's T_c, is in the section's text).
+    full = [{**base, **level} for level in levels]
+    shown = [k for k in keys if len({json.dumps(f[k]) for f in full}) > 1] or keys
+    out = [(f"{BASE_LABEL} ({_level_label({k: base[k] for k in shown}, axis)})", base)]
+    return out + [(_level_label({k: f[k] for k in shown}, axis), lv) for f, lv in zip(
+        full, levels, strict=True)]  # fmt: skip
+
+
+def constant_keys(study: dict[str, Any], axis: str) -> dict[str, Any]:
+    """The keys every level of a named axis sets to one value (not in its labels)."""
+    levels = study["sweep"][axis]
+    if len(levels) < 2:
+        return {}
+    first = levels[0]
+    return {k: v for k, v in first.items() if all(lv.get(k, object()) == v for lv in levels)}
 
 
 def _groups(table: pd.DataFrame, study: dict[str, Any]) -> list[tuple[str, pd.DataFrame]]:
@@ -320,7 +334,11 @@ def sweep_figure(rows: pd.DataFrame, axis: str, title: str, path: Path) -> None:
             if len(base) and math.isfinite(base[metric].iloc[0]):
                 limit = _limit(metric, base[metric].iloc[0])
                 ax.axhline(limit * factor, color=colour, lw=0.8, ls=":")
-        ax.set_xticks(range(len(labels)), labels, rotation=35, ha="right", fontsize=7)
+        ticks = ["base", *labels[1:]]
+        if any(", " in t for t in ticks):  # a named axis: one key per line
+            ax.set_xticks(range(len(ticks)), [t.replace(", ", "\n") for t in ticks], fontsize=6)
+        else:
+            ax.set_xticks(range(len(ticks)), ticks, rotation=35, ha="right", fontsize=7)
         ax.set_ylabel(f"{name} ({unit})" if unit else name)
         ax.grid(True, alpha=0.3)
         values = sub[metric].to_numpy(dtype=float) * factor
@@ -395,7 +413,9 @@ def sweep_section(
         title = names.get(axis, axis)
         path = out / "figures" / f"sweep_{slug(axis)}.png"
         sweep_figure(rows, axis, f"{title} (`{axis}`)", path)
-        md += [f"### {title}", "", f"`{axis}`", ""]
+        fixed = constant_keys(study, axis)
+        also = "; every level sets " + ", ".join(f"`{k}` = {v}" for k, v in fixed.items())
+        md += [f"### {title}", "", f"`{axis}`{also if fixed else ''}", ""]
         table_rows = []
         for r in sub.itertuples():
             cells = []
