@@ -224,6 +224,29 @@ def test_the_report_has_the_sweep_sections(folder) -> None:
     assert "without one" not in report  # every trajectory was there
 
 
+def test_a_level_is_matched_on_every_key_of_its_axis() -> None:
+    """Two levels of a named axis that share a key (truth.film_mechanics = true) and differ
+    in another (predictor.film_mechanics, absent from the first: the base's false) are two
+    rows, each with its own case."""
+    key_t, key_p = "truth.film_mechanics", "predictor.film_mechanics"
+    study = {
+        "base": {"truth": {"film_mechanics": False}, "predictor": {"film_mechanics": False}},
+        "grid": {},
+        "sweep": {"films": [{key_t: True}, {key_t: True, key_p: True}]},
+    }
+    table = pd.DataFrame(
+        [
+            {"case_id": "base", "part": "grid", "sweep_key": None, key_t: False, key_p: False},
+            {"case_id": "knows", "part": "sweep", "sweep_key": "films", key_t: True, key_p: True},
+            {"case_id": "blind", "part": "sweep", "sweep_key": "films", key_t: True, key_p: False},
+        ]
+    ).assign(status="ok", reason="", settling_time_s=1.0, peak_tip_deflection_m=0.05,
+             residual_oscillation_m=1e-6)  # fmt: skip
+    rows = sweep_table(table, study, "films")
+    assert list(rows.case_id) == ["base", "blind", "knows"]
+    assert list(rows.level)[1:] == [f"{key_p}=False", f"{key_p}=True"]
+
+
 # ------------------------------------------------------------------ thresholds
 def _table(levels: list[tuple[str, float, float, float, str, str]]) -> pd.DataFrame:
     """A results table of one axis ``loop.delay`` for one controller: rows of (status,

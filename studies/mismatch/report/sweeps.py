@@ -136,14 +136,18 @@ def _level_label(level: dict[str, Any], axis: str) -> str:
     if list(level) == [axis]:
         value = level[axis]
         return f"{value:.4g}" if isinstance(value, float) else json.dumps(value)
+
+    def name(key: str) -> str:  # truth.hub.breakaway_torque -> hub.breakaway_torque
+        return key.split(".", 1)[1] if key.startswith(("truth.", "loop.")) else key
+
     return ", ".join(
-        f"{k.rsplit('.', 1)[-1]}={v:.4g}" if isinstance(v, float) else f"{k.rsplit('.', 1)[-1]}={v}"
-        for k, v in level.items()
+        f"{name(k)}={v:.4g}" if isinstance(v, float) else f"{name(k)}={v}" for k, v in level.items()
     )
 
 
 def sweep_levels(study: dict[str, Any], axis: str) -> list[tuple[str, dict[str, Any]]]:
-    """(label, level) of an axis, the base level first (its level: the base's values)."""
+    """(label, level) of an axis, the base level first; each level gives every key the
+    axis sets (the base's value where that level sets none)."""
     levels = study["sweep"][axis]
     keys = list(dict.fromkeys(k for level in levels for k in level))
     base = {}
@@ -157,8 +161,9 @@ def sweep_levels(study: dict[str, Any], axis: str) -> list[tuple[str, dict[str, 
     full = [{**base, **level} for level in levels]
     shown = [k for k in keys if len({json.dumps(f[k]) for f in full}) > 1] or keys
     out = [(f"{BASE_LABEL} ({_level_label({k: base[k] for k in shown}, axis)})", base)]
-    return out + [(_level_label({k: f[k] for k in shown}, axis), lv) for f, lv in zip(
-        full, levels, strict=True)]  # fmt: skip
+    # Each level with every key of the axis (the base's value where it sets none), so a
+    # case is matched on all of them.
+    return out + [(_level_label({k: f[k] for k in shown}, axis), f) for f in full]
 
 
 def constant_keys(study: dict[str, Any], axis: str) -> dict[str, Any]:
