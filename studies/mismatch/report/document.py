@@ -179,7 +179,9 @@ def _monte_carlo_part(
     ranking = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
     ranking.to_csv(out / "ranking.csv", index=False)
     if lines:
-        lines += ["As CSV: [ranking.csv](ranking.csv) (column `group`).", ""]
+        lines += ["Residual vibration here is the table's `residual_vibration_m` (RMS about "
+                  "zero: a static deflection such as gravity's sag counts). As CSV: "
+                  "[ranking.csv](ranking.csv) (column `group`).", ""]  # fmt: skip
     return lines or ["No Monte Carlo draws."], ranking
 
 
