@@ -12,6 +12,9 @@ Definitions (theta_ref the set point, rad; "band" the 2 % band ``|theta - theta_
 * ``steady_state_error_rad``: mean of theta - theta_ref over the final window (signed).
 * ``peak_tip_deflection_m``, ``rms_tip_deflection_m``: max |w(L)| and RMS over the run.
 * ``residual_vibration_m``: RMS of w(L) over the final window (1 s by default).
+* ``residual_oscillation_m``: RMS of w(L) about its mean over the final window: the
+  vibration without a static deflection (gravity's sag, docs/modeling.md I5, counts in
+  ``residual_vibration_m`` but is not an oscillation); equal to it when the mean is 0.
 * ``peak_v_m_V``, ``peak_v_p_V``: max |command|; ``effort_v_m_V2s``, ``effort_v_p_V2s``:
   ``sum u^2 Ts`` (the integral of the squared held input).
 * ``bound_violations``: command samples outside the amplifier limits by more than 1e-9 V
@@ -48,6 +51,7 @@ METRIC_UNITS: dict[str, str] = {
     "peak_tip_deflection_m": "m",
     "rms_tip_deflection_m": "m",
     "residual_vibration_m": "m",
+    "residual_oscillation_m": "m",
     "peak_v_m_V": "V",
     "peak_v_p_V": "V",
     "effort_v_m_V2s": "V^2 s",
@@ -161,6 +165,7 @@ def positioning_metrics(
         "peak_tip_deflection_m": float(np.max(np.abs(tip))),
         "rms_tip_deflection_m": float(np.sqrt(np.mean(tip**2))),
         "residual_vibration_m": float(np.sqrt(np.mean(tip[final] ** 2))),
+        "residual_oscillation_m": float(np.std(tip[final])),
         "peak_v_m_V": float(np.max(abs_u[:, 0])),
         "peak_v_p_V": float(np.max(abs_u[:, 1])),
         "effort_v_m_V2s": float(np.sum(u[:, 0] ** 2) * traj.Ts) if u.size else 0.0,

@@ -65,7 +65,19 @@ def test_tip_vibration_metrics() -> None:
     m = positioning_metrics(_traj(t, np.ones_like(t), tip), 1.0, LIMITS)
     assert m["peak_tip_deflection_m"] == pytest.approx(2.1e-3, rel=1e-4)
     assert m["residual_vibration_m"] == pytest.approx(1e-4 / math.sqrt(2), rel=1e-3)
+    assert m["residual_oscillation_m"] == pytest.approx(1e-4 / math.sqrt(2), rel=1e-3)
     assert m["settling_time_s"] == 0.0
+
+
+def test_residual_oscillation_ignores_a_static_deflection() -> None:
+    # Gravity's sag (I5) as a constant -5 mm under the same 4 Hz, 0.1 mm sine: the RMS about
+    # zero is sqrt(5^2 + 0.1^2 / 2) mm, the RMS about the mean stays 0.1 / sqrt(2) mm (the
+    # last second holds whole periods, so its mean is the offset to round-off).
+    t = np.linspace(0.0, 3.0, 30_001)
+    tip = -5e-3 + 1e-4 * np.sin(2 * np.pi * 4.0 * t)
+    m = positioning_metrics(_traj(t, np.ones_like(t), tip), 1.0, LIMITS)
+    assert m["residual_vibration_m"] == pytest.approx(math.hypot(5e-3, 1e-4 / 2**0.5), rel=1e-3)
+    assert m["residual_oscillation_m"] == pytest.approx(1e-4 / math.sqrt(2), rel=1e-3)
 
 
 def test_commands_effort_violations_and_qp_stats() -> None:

@@ -10,10 +10,11 @@ point's base case: every imperfection off). The cases are grouped by grid point 
 its own group. Stated in :data:`THRESHOLDS` and the report:
 
 * the metrics: settling time, peak tip deflection and the *residual oscillation*, the RMS
-  of the tip deflection about its mean over the last second, from the saved trajectory
-  (``residual_vibration_m`` is the RMS about zero, so a static deflection such as gravity's
-  sag would count as vibration; where no trajectory was saved, that value stands in, and
-  the report says how many);
+  of the tip deflection about its mean over the last second, the metric
+  ``residual_oscillation_m`` (``residual_vibration_m`` is the RMS about zero, so a static
+  deflection such as gravity's sag would count as vibration); for results from before that
+  metric, from the saved trajectory, and where none was saved ``residual_vibration_m``
+  stands in and the report says how many;
 * a metric *degrades* at a level when it exceeds the base's by its threshold: settling time
   +10 %, peak tip deflection +10 %, residual oscillation x2 and above 0.1 mm RMS (a floor:
   the ideal loop's is numerically zero); a level that fails (below), or a metric of NaN
@@ -83,12 +84,17 @@ def _header(metric: str) -> str:
 
 def residual_oscillation(table: pd.DataFrame, results_dir: Path | None) -> pd.Series:
     """Per row: the RMS of the tip deflection about its mean over the last
-    :data:`RESIDUAL_WINDOW` of the saved trajectory, m; ``residual_vibration_m`` where the
-    trajectory is not there (its ``attrs["stand_ins"]`` counts those)."""
+    :data:`RESIDUAL_WINDOW`, m: the table's ``residual_oscillation_m`` (studies.metrics),
+    else from the saved trajectory (results from before that metric), else
+    ``residual_vibration_m`` (its ``attrs["stand_ins"]`` counts those)."""
     from studies.trajectory import Trajectory
 
     values, stand_ins = [], 0
     for row in table.itertuples():
+        known = getattr(row, "residual_oscillation_m", math.nan)
+        if isinstance(known, float) and math.isfinite(known):
+            values.append(known)
+            continue
         path = None
         if results_dir is not None and isinstance(row.trajectory, str):
             path = Path(results_dir) / row.trajectory
@@ -386,8 +392,8 @@ def sweep_section(
         "cycle (a sustained oscillation above 1 % of L), failed (the plant or controller "
         "raised) or never settled into the 2 % band; a failing level degrades every metric. "
         "Residual oscillation: the RMS tip deflection about its mean over the last second "
-        "(a static deflection such as gravity's sag is not vibration), from the saved "
-        "trajectories"
+        "(a static deflection such as gravity's sag is not vibration), the table's "
+        "`residual_oscillation_m`"
         + (
             f" ({oscillation.attrs['stand_ins']} case(s) without one: their residual vibration "
             "about zero instead)"
