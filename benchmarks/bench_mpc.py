@@ -12,9 +12,9 @@ Prints, with the machine load:
   OSQP (warm, updated in place) and a straightforward CVXPY formulation rebuilt each
   step; first-move errors against quadprog, in fractions of the input range;
 * ProxSuite with other initial guesses and tolerances on the box-only QPs;
-* the paper job (``python -m studies paper``) in subprocesses, with the default BLAS
-  threads and with ``OPENBLAS_NUM_THREADS=1``: the largest MPC step and how many steps took
-  over 1 ms (issue 13: single 4 ms steps);
+* the paper job (``python -m studies paper``) in subprocesses, as its entry point runs it
+  (one BLAS thread, ``studies._blas``) and with two BLAS threads forced (as it ran before):
+  the largest MPC step and how many steps took over 1 ms (issue 13: single 4 ms steps);
 * the targets of issues 4 and 13 with PASS/FAIL.
 
 Optional dependencies: quadprog, osqp, cvxpy (the ``bench`` extra). Run::
@@ -33,14 +33,18 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-import scipy.sparse as sp
+from studies._blas import limit_blas_threads
 
-from fem_plant.rig import RigSpec
-from mpc import PROXSUITE_BUILD, LinearMPC, ProxQPSolver
-from mpc.qp_solver import QPWorkspace
-from reduced_model import AssumedModesModel, LinearPlant
-from studies.controllers import make_mpc
+_BLAS_SET_HERE = limit_blas_threads()  # one BLAS thread, before numpy is imported (studies._blas)
+
+import numpy as np  # noqa: E402
+import scipy.sparse as sp  # noqa: E402
+
+from fem_plant.rig import RigSpec  # noqa: E402
+from mpc import PROXSUITE_BUILD, LinearMPC, ProxQPSolver  # noqa: E402
+from mpc.qp_solver import QPWorkspace  # noqa: E402
+from reduced_model import AssumedModesModel, LinearPlant  # noqa: E402
+from studies.controllers import make_mpc  # noqa: E402
 
 TS = 0.01
 THETA_REF = 0.9948  # rad, 57 deg (G8)
@@ -249,8 +253,14 @@ def _replay_states(ctrl: LinearMPC, plant: LinearPlant, steps: int) -> tuple:
 
 
 def paper_max_step(blas_threads: str | None) -> tuple[float, int, int, float]:
-    """The paper job in a subprocess; (max MPC step in us, steps > 1 ms, steps, wall s)."""
+    """The paper job in a subprocess; (max MPC step in us, steps > 1 ms, steps, wall s).
+
+    ``blas_threads`` None: the entry point's own choice (``studies._blas``: one thread
+    unless the user's environment says otherwise); else that many threads forced.
+    """
     env = dict(os.environ, RERUN_ANALYTICS="0", MPLBACKEND="Agg")
+    for var in _BLAS_SET_HERE:  # what this script set is not the user's setting
+        env.pop(var, None)
     if blas_threads is not None:
         for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
             env[var] = blas_threads
@@ -405,7 +415,10 @@ def main() -> None:
     paper = {}
     if not args.no_paper:
         print("\npaper job (python -m studies paper, reduced + FEM MPC runs, 1000 steps):")
-        for label, threads in (("default BLAS threads", None), ("OPENBLAS_NUM_THREADS=1", "1")):
+        for label, threads in (
+            ("entry point's default", None),
+            ("BLAS threads forced to 2, as before the entry point set 1", "2"),
+        ):
             mx, n_slow, n, wall = paper_max_step(threads)
             paper[label] = mx
             print(
@@ -434,8 +447,10 @@ def main() -> None:
             )
         )
         checks.append(("issue 4: ProxSuite / quadprog on the box QPs <= 2", ratios["box"], 2.0))
-    for label, mx in paper.items():
-        checks.append((f"issue 13: paper job max step <= 1000 us ({label})", mx, 1000.0))
+    if "entry point's default" in paper:  # the target is on the job as it is run
+        checks.append(
+            ("issue 13: paper job max step <= 1000 us", paper["entry point's default"], 1000.0)
+        )
     if t_cvx is not None:
         ratio = np.median(t_cvx) / np.median(step["box"])
         checks.append(("issue 4: >= 100 x faster than CVXPY (CVXPY / step)", -ratio, -100.0))

@@ -12,12 +12,16 @@ the largest |theta - theta_ref| over 3-5 s, and PASS/FAIL against the targets: b
 
 from __future__ import annotations
 
-import numpy as np
+from studies._blas import limit_blas_threads
 
-from fem_plant.rig import RigSpec
-from reduced_model import AssumedModesModel, LinearPlant
-from studies.controllers import make_mpc
-from studies.linear_analysis import previous_defaults_mpc
+limit_blas_threads()  # one BLAS thread, before numpy is imported (studies._blas)
+
+import numpy as np  # noqa: E402
+
+from fem_plant.rig import RigSpec  # noqa: E402
+from reduced_model import AssumedModesModel, LinearPlant  # noqa: E402
+from studies.controllers import make_mpc  # noqa: E402
+from studies.linear_analysis import previous_defaults_mpc  # noqa: E402
 
 TS = 0.01
 THETA_REF = 0.9948  # rad, 57 deg (G8)

@@ -1,17 +1,14 @@
 """Closed-loop studies: the plant protocol, simulation harness, metrics and reports.
 
-The harness (which imports SciPy through the reduced model) is loaded on first use, so the
-command line answers a bad option or study file without that import.
+Every public name is loaded on first use: ``import studies`` imports neither numpy nor
+SciPy, so the command line answers a bad option or study file without those imports, and
+``python -m studies`` can limit the BLAS threads before numpy is loaded (``studies._blas``).
 """
 
 from __future__ import annotations
 
 import importlib
 from typing import Any
-
-from studies.metrics import METRIC_UNITS, positioning_metrics
-from studies.plant import SIGNAL_UNITS, Plant
-from studies.trajectory import STEP_RECORD, RecordField, Trajectory
 
 __all__ = [
     "METRIC_UNITS",
@@ -29,6 +26,13 @@ __all__ = [
 ]
 
 _LAZY = {
+    "METRIC_UNITS": "studies.metrics",
+    "positioning_metrics": "studies.metrics",
+    "SIGNAL_UNITS": "studies.plant",
+    "Plant": "studies.plant",
+    "STEP_RECORD": "studies.trajectory",
+    "RecordField": "studies.trajectory",
+    "Trajectory": "studies.trajectory",
     "Controller": "studies.harness",
     "LoopOptions": "studies.loop",
     "Quantizer": "studies.loop",
