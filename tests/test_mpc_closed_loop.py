@@ -79,6 +79,29 @@ def test_mpc_reaches_57_degrees(scenario) -> None:
     assert np.all(np.abs(mpc["u"]) <= [50.0, 200.0])  # G8, hard
 
 
+def test_overshoot_comes_with_saturation(rig: RigSpec, predictor) -> None:
+    """docs/controller.md, the paper scenario's overshoot: it is not the linear law's. On a
+    move of 10 % of the 57 degrees no input reaches its bound and the hub overshoots by
+    less than 1e-6 of the move (measured 2.7e-9); the full move's 0.62 % (above) comes with
+    its saturated piezo phase. Fails if the weights or the filter alone made the loop
+    overshoot."""
+    plant = LinearPlant(AssumedModesModel(rig, n_modes=4))
+    mpc = make_mpc(rig, predictor)
+    target = 0.1 * THETA_REF
+    ref = np.array([rig.hub.encoder_gain * target, 0.0])
+    plant.reset()
+    mpc.reset()
+    y, theta, peak_u = np.zeros(2), [], np.zeros(2)
+    for _ in range(600):
+        u = mpc.step(y, ref)
+        peak_u = np.maximum(peak_u, np.abs(u))
+        y = plant.step(u, TS)
+        theta.append(plant.signals["theta"])
+    assert np.all(peak_u < [50.0, 200.0])  # unconstrained throughout
+    assert abs(theta[-1] - target) < 1e-6 * target
+    assert (max(theta) - target) / target < 1e-6
+
+
 def test_pi_figures(scenario) -> None:
     """Symmetric optimum (45 deg): measured rise 0.56 s, overshoot 35 %, settling 3.1 s."""
     _, pi = scenario
