@@ -6,7 +6,7 @@ defaults are the paper's horizons and generic, dimensionless values on *scaled* 
 bounds, unit scale factors, unit output weights. Everything the rig determines (input
 limits, scale factors, noise levels, the PI's gains) is derived from a ``RigSpec`` in one
 place, :mod:`studies.controllers` (``make_mpc``, ``make_pi``), with how each value follows
-from the rig (MODELING.md G5, G6, G8; ``docs/controller.md``).
+from the rig (docs/modeling.md G5, G6, G8; ``docs/controller.md``).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 :mod:`mpc` knows nothing of the rig; the functions here turn what the designer believes
 about the rig (a ``RigSpec``, normally the predictor's rig, not the truth) into the
 settings of the paper's two controllers, each number from the rig or from a documented
-rule (MODELING.md G5, G6, G8; ``docs/controller.md``, "Settings derived from the rig").
+rule (docs/modeling.md G5, G6, G8; ``docs/controller.md``, "Settings derived from the rig").
 
 - :func:`make_mpc`: the MPC's input bounds (the amplifier limits, G8), scale factors and
   Kalman filter noise levels, on a given discrete predictor model.

@@ -128,7 +128,7 @@ def test_static_tip_load_matches_cantilever_formula(clamped_plant, paper_rig):
 
 def test_constant_piezo_voltage_bends_the_clamped_beam_as_the_moment_pair(clamped_plant, paper_rig):
     # References: the closed form of the G3 moment pair on a cantilever (uniform curvature
-    # kappa = -face_sign c_a v_p / EI over the patch, MODELING R: -7.44 mm at 200 V), the
+    # kappa = -face_sign c_a v_p / EI over the patch, docs/modeling.md R: -7.44 mm at 200 V), the
     # reduced model's static response (N = 8), and the G4 sensor closed form. Tolerance
     # 1 % (the issue's). The voltage is ramped over three first-mode periods (which leaves
     # almost no vibration) and the last period is averaged.
@@ -151,7 +151,7 @@ def test_constant_piezo_voltage_bends_the_clamped_beam_as_the_moment_pair(clampe
         return kappa * (min(max(x, act.start), act.end) - act.start)
 
     voc_cf = -sen.face_sign * rig.sensor_volts_per_radian * (slope(sen.end) - slope(sen.start))
-    assert tip_cf == pytest.approx(-7.44e-3, abs=0.01e-3)  # MODELING R
+    assert tip_cf == pytest.approx(-7.44e-3, abs=0.01e-3)  # docs/modeling.md R
     assert np.mean(tip) == pytest.approx(tip_cf, rel=1e-2)
     assert np.mean(voc) == pytest.approx(voc_cf, rel=1e-2)
     model = AssumedModesModel(rig, n_modes=8)
@@ -265,7 +265,7 @@ def test_spinning_beam_frequency_shows_centrifugal_stiffening(paper_rig):
     # Reference: Southwell's rotating-beam result, first mode, zero hub radius, in the
     # plane of rotation: omega^2 = omega_0^2 + (K_1 - 1) Omega^2 with K_1 = 1.1933 (flapwise
     # coefficient of a uniform cantilever; in-plane the centrifugal softening -Omega^2
-    # offsets part of it, MODELING N). Kinematic drive at Omega = 3 rad/s, pluck, damped
+    # offsets part of it, docs/modeling.md N). Kinematic drive at Omega = 3 rad/s, pluck, damped
     # sinusoid fitted to the hub-frame tip deflection. The predicted shift is +0.91 %; the
     # tolerance 0.2 % is a fifth of it (measured -0.07 %), so a plant without the
     # stiffening fails. This exercises drive="prescribed" with a callable angle.

@@ -48,7 +48,7 @@ def test_clamped_frequencies_match_table_i(paper_rig: RigSpec) -> None:
     modes = ClampedFreeModes(beam.length, 4)
     omega = np.sqrt(beam.bending_stiffness / beam.mass_per_length) * modes.beta**2
     np.testing.assert_allclose(omega, TABLE_I_OMEGA, rtol=5e-4)
-    np.testing.assert_allclose(omega, [9.749, 61.10, 171.07, 335.2], rtol=2e-4)  # MODELING R
+    np.testing.assert_allclose(omega, [9.749, 61.10, 171.07, 335.2], rtol=2e-4)  # modeling.md R
 
 
 @pytest.mark.parametrize("derivative", [0, 2])
