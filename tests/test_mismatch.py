@@ -565,6 +565,30 @@ def test_sustained_oscillation_is_classified_unstable() -> None:
     assert outcome({"bending_stiffness": 0.4})["status"] == "ok"
 
 
+def test_an_actuator_limit_cycle_is_classified_unstable() -> None:
+    # A predictor that believes the hub twice as heavy: the loop is linearly unstable
+    # (docs/controller.md, growth 5.3 1/s), the amplifier limits hold it, v_m switches
+    # between +-50 V (21 mean crossings in the last second measured) while the tip
+    # oscillates at 5 mm RMS, below criterion 5's 1 % of L: criterion 6 must catch it. A
+    # +50 % error (inside the robust set) settles: ok.
+    def outcome(errors: dict) -> dict:
+        spec = study_from_dict(
+            {
+                "name": "actuator_cycle",
+                "plant": "reduced",
+                "manoeuvre": {"duration": 4.0},
+                "predictor": {"errors": errors},
+            }
+        )
+        return run_case(spec.cases()[0].config)
+
+    cycle = outcome({"hub_inertia": 1.0})
+    assert cycle["status"] == "unstable"
+    assert cycle["reason"].startswith("sustained input oscillation (actuator limit cycle): v_m")
+    assert cycle["metrics"]["residual_vibration_m"] < 0.01  # below criterion 5
+    assert outcome({"hub_inertia": 0.5})["status"] == "ok"
+
+
 def test_the_progress_bar_shows_the_total_and_the_outcomes(tmp_path) -> None:
     import io
 

@@ -20,7 +20,13 @@ and, on a completed run, 4. a growing oscillation: the RMS tip deflection over t
 second exceeds 1.5 times that of the second before and 1 mm; 5. a sustained oscillation
 (a limit cycle the amplifier limits hold up): the RMS tip deflection over the last second
 exceeds 1 % of L and at least 0.8 times that of the second before. Each RMS is about the
-window's mean, so a static deflection (gravity's sag) is not taken for an oscillation.
+window's mean, so a static deflection (gravity's sag) is not taken for an oscillation;
+6. a sustained input oscillation (a limit cycle of the actuators, which can hold the tip
+below criterion 5's 1 % of L: a predictor that believes the hub twice as heavy keeps v_m
+switching between +-50 V with a 2 mm tip oscillation): over the last second a command
+channel spans at least half its amplifier range (``ACTUATOR_CYCLE_SPAN``) and crosses its
+window mean at least ``ACTUATOR_CYCLE_CROSSINGS`` times (a held or saturated input, such
+as the torque that holds the arm against gravity, does not cross it).
 For comparison, the slowest-decaying mode of the paper's rig with the hub free loses 61 %
 of its amplitude per second (eigenvalue -0.95 +/- 11.2j rad/s), so a stable loop is far
 from criterion 5.
@@ -38,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from fem_plant.rig import AmplifierLimits
 from studies.build import BuiltRun, build_run, make_plant, quintic_reference
 from studies.config import DEFAULT_CONFIG, PARAMETER_ERRORS, config_id, normalise_config
 from studies.harness import simulate
@@ -58,6 +65,10 @@ __all__ = [
 #: Every key a case has, with its default: :data:`studies.config.DEFAULT_CONFIG`.
 DEFAULT_CASE = DEFAULT_CONFIG
 
+#: Criterion 6: the fraction of a channel's amplifier range its command must span over the
+#: last second, and how often it must cross its mean there (4 crossings: 2 periods, 2 Hz).
+ACTUATOR_CYCLE_SPAN = 0.5
+ACTUATOR_CYCLE_CROSSINGS = 4
 #: How often a saved FEM case records its beam shape, s (for drawing the beam in a
 #: summary recording; 50 frames per second of simulated time).
 SHAPE_INTERVAL = 0.02
@@ -94,8 +105,11 @@ def _divergence_monitor(theta_ref: float, beam_length: float) -> Any:
     return monitor
 
 
-def _oscillation_verdict(traj: Trajectory, beam_length: float) -> str | None:
-    """Criteria 4 and 5 on a completed run: a growing or a sustained oscillation.
+def _oscillation_verdict(
+    traj: Trajectory, beam_length: float, amplifier: AmplifierLimits
+) -> str | None:
+    """Criteria 4 to 6 on a completed run: a growing or a sustained oscillation of the tip,
+    or a sustained oscillation of the inputs.
 
     The RMS is taken about each window's mean: a static deflection (gravity's sag,
     docs/modeling.md I5) is not an oscillation; without one the mean is about 0.
@@ -114,6 +128,22 @@ def _oscillation_verdict(traj: Trajectory, beam_length: float) -> str | None:
         return f"growing oscillation: {compared}"
     if rms_last > 0.01 * beam_length and rms_last >= 0.8 * rms_before:
         return f"sustained oscillation (limit cycle): {compared}"
+    sample_t = traj.sample_time
+    window = traj.command[sample_t > sample_t[-1] - 1.0]
+    spans = np.asarray(amplifier.upper, dtype=float) - np.asarray(amplifier.lower, dtype=float)
+    for j, name in enumerate(("v_m", "v_p")):
+        u = window[:, j]
+        swing = float(u.max() - u.min()) if u.size else 0.0
+        if swing < ACTUATOR_CYCLE_SPAN * spans[j]:
+            continue
+        above = u > u.mean()
+        crossings = int(np.count_nonzero(above[1:] != above[:-1]))
+        if crossings >= ACTUATOR_CYCLE_CROSSINGS:
+            return (
+                f"sustained input oscillation (actuator limit cycle): {name} spans "
+                f"{swing:.3g} V of its {spans[j]:.3g} V range over the last second and crosses "
+                f"its mean {crossings} times"
+            )
     return None
 
 
@@ -167,7 +197,7 @@ def run_case(
         status = "unstable" if "diverged" in traj.error else "failed"
         reason = traj.error
     else:
-        verdict = _oscillation_verdict(traj, truth.beam.length)
+        verdict = _oscillation_verdict(traj, truth.beam.length, truth.amplifier)
         if verdict:
             status, reason = "unstable", verdict
     metrics = None

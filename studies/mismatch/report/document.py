@@ -346,8 +346,9 @@ def write_report(results_dir: str | Path, *_legacy: Any, recording: bool = True)
     md += [
         "Status: ok (completed, not diverging), unstable (a divergence criterion of "
         "`studies.mismatch.case` held: non-finite signal, hub run-away, tip deflection beyond "
-        "0.3 L, a growing oscillation, or a sustained one above 1 % of L), failed (the plant "
-        "or controller raised).",
+        "0.3 L, a growing oscillation, a sustained one above 1 % of L, or the inputs in a "
+        "sustained oscillation over half their amplifier range: an actuator limit cycle), "
+        "failed (the plant or controller raised).",
         "",
         "## Cases",
         "",

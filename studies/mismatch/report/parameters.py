@@ -38,6 +38,7 @@ _KEY_NAMES = {
     "predictor.n_modes": ("predictor modes", ""),
     "predictor.coupling": ("predictor coupling (E1)", ""),
     "predictor.damping": ("predictor damping model (G7)", ""),
+    "predictor.static_correction": ("static correction of the predictor (S1)", ""),
     "predictor.tip_mass": ("tip mass assumed by the predictor", "kg"),
     "truth.tip_mass": ("tip mass on the truth", "kg"),
     "truth.damping_ratio": ("truth damping ratio", ""),

@@ -389,7 +389,8 @@ def sweep_section(
         "*degraded* when it exceeds the base's by: "
         + ", ".join(f"{_header(m)} {threshold_text(m)}" for m in SWEEP_METRICS)
         + ". A level *fails* when its case is unstable (a divergence criterion), in a limit "
-        "cycle (a sustained oscillation above 1 % of L), failed (the plant or controller "
+        "cycle (a sustained tip oscillation above 1 % of L, or the inputs oscillating over "
+        "half their amplifier range), failed (the plant or controller "
         "raised) or never settled into the 2 % band; a failing level degrades every metric. "
         "Residual oscillation: the RMS tip deflection about its mean over the last second "
         "(a static deflection such as gravity's sag is not vibration), the table's "
