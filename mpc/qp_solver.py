@@ -41,6 +41,7 @@ the shifted plan and the last multipliers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal, Protocol, runtime_checkable
 
@@ -367,6 +368,9 @@ class _ProxQPMPC:
         systems. On success ``res.x`` and ``zbox`` are overwritten and ``self._polished``
         holds the active rows and their multipliers.
         """
+        single = self._polish_single(gU, lo, hi, W, lam, zbox)
+        if single is not None:
+            return single
         nU = self._nU
         big = max(float(np.abs(lam).max(initial=0.0)), float(np.abs(zbox).max(initial=0.0)))
         if big == 0.0:
@@ -442,6 +446,53 @@ class _ProxQPMPC:
                 rows, sr = np.append(rows, ir), np.append(sr, 1.0 if up else -1.0)
                 br = np.append(br, hi[ir] if up else lo[ir])
         return False
+
+    def _polish_single(
+        self,
+        gU: FloatArray,
+        lo: FloatArray,
+        hi: FloatArray,
+        W: np.ndarray,
+        lam: FloatArray,
+        zbox: FloatArray,
+    ) -> bool | None:
+        """The common case of :meth:`_polish` with fewer numpy calls: one active row and no
+        input at a bound (on the soft-bound benchmark 568 of 600 steps). The same operations
+        in the same order as the general path's first KKT solve, so the result is the same
+        to the bit; None when the case is not this one or its solution is not accepted at
+        once (the general path then decides, from the start)."""
+        lam_l = lam.tolist()
+        big = max((abs(v) for v in lam_l), default=0.0)
+        zmax = float(np.abs(zbox).max(initial=0.0))
+        big = max(big, zmax)
+        if big == 0.0:
+            return False
+        thr = 1e-7 * big
+        if zmax > thr:
+            return None
+        active = [i for i, v in enumerate(lam_l) if abs(v) > thr]
+        if len(active) != 1:
+            return None
+        i0 = active[0]
+        r0, l0 = int(W[i0]), lam_l[i0]
+        b0 = float(hi[r0] if l0 > 0.0 else lo[r0])
+        s0 = float(self._gram[r0, r0])
+        if not math.isfinite(b0) or s0 <= 0.0:
+            return None
+        x0 = -(self._HUinv @ gU)
+        m0 = (float(self._GU[r0] @ x0) - b0) / s0
+        if m0 * math.copysign(1.0, l0) < -1e-11 * max(1.0, big):
+            return None
+        x = x0 - m0 * self._GUHinv[r0]
+        eps = 1e-11
+        if float(np.maximum(self._lbU - x, x - self._ubU).max()) > eps:
+            return None
+        if float(self._violation(x, lo, hi).max()) > eps:
+            return None
+        self.result.x[: self._nU] = x
+        self._polished = (W[i0 : i0 + 1], np.array([m0]))
+        zbox[:] = 0.0
+        return True
 
     def _solve_full(
         self, g: FloatArray, lo: FloatArray, hi: FloatArray, x_warm: FloatArray, iters: int

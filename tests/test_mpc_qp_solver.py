@@ -75,6 +75,35 @@ def test_paper_move_with_rows_is_optimal(paper, kw) -> None:
     assert "active set" in methods
 
 
+def test_single_row_fast_path_is_the_general_path(paper, monkeypatch) -> None:
+    """The common active-set step (one soft row active, no input at a bound) takes a path
+    with fewer numpy calls (``_polish_single``, for speed: issue 13's ProxSuite-to-quadprog
+    ratio). It must be the general KKT solve's result to the bit: the same 57 degree move
+    with the soft bound, with the fast path and with it disabled, gives identical inputs,
+    plans and methods at every step, and the fast path is taken (most steps)."""
+    import mpc.qp_solver as qs
+
+    rig, pred, ref = paper
+    plant = LinearPlant(AssumedModesModel(rig, 4))
+    calls = {"taken": 0}
+    fast = qs._ProxQPMPC._polish_single
+
+    def counting(self, *args):
+        out = fast(self, *args)
+        calls["taken"] += out is True
+        return out
+
+    monkeypatch.setattr(qs._ProxQPMPC, "_polish_single", counting)
+    with_fast = _closed_loop(make_mpc(rig, pred, y_max=(ref[0], np.inf)), 300, plant, ref)
+    monkeypatch.setattr(qs._ProxQPMPC, "_polish_single", lambda self, *args: None)
+    general = _closed_loop(make_mpc(rig, pred, y_max=(ref[0], np.inf)), 300, plant, ref)
+    assert calls["taken"] > 200
+    for (ua, ra, *_, za), (ub, rb, *_, zb) in zip(with_fast, general, strict=True):
+        np.testing.assert_array_equal(ua, ub)
+        np.testing.assert_array_equal(za, zb)
+        assert ra.qp_method == rb.qp_method
+
+
 def test_working_set_equals_full_qp(paper) -> None:
     """Same steps with and without the reductions: first moves agree to 1e-6 of the input
     range (the issue's tolerance; both are ProxSuite solutions at eps_abs = 1e-9)."""
