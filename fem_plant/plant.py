@@ -7,6 +7,7 @@ studies behind the default step size and Newton settings.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
 
 import exudyn as exu
@@ -33,8 +34,10 @@ __all__ = [
     "DEFAULT_NEWTON_TOLERANCE",
     "DEFAULT_N_ELEMENTS",
     "DEFAULT_STEP_SIZE",
+    "MAX_STEP_GROWTH",
     "MIN_STEP_FLOOR",
     "MIN_STEP_RATIO",
+    "STEP_GROWTH_WINDOW",
     "FemPlant",
     "PlantError",
 ]
@@ -59,6 +62,22 @@ MIN_STEP_RATIO = 1e-4
 #: ... and never below this, s: the corruption sets in near 1e-9 s (paper's rig at the
 #: default step, measured), so a plant with a fine step_size keeps a margin of ten.
 MIN_STEP_FLOOR = 1e-8
+#: No integrator step is longer than this factor times the shortest of the previous
+#: ``STEP_GROWTH_WINDOW`` steps. Generalized-alpha is not stable under arbitrary changes of
+#: the step size: in a mode it does not resolve (omega h >> 1: the cable's axial modes,
+#: 8e3 rad/s and up, and the high bending modes) a step of length h_s leaves an algorithmic
+#: acceleration of about v / (beta h_s) (v: that mode's parasitic velocity), and a following
+#: step h_l carries it into its predictor as h_l^2 v / h_s. A sample pattern with an up-jump
+#: of h_l / h_s = 67 (a 3e-5 s step followed by 2 ms steps, the 8.03 ms delay) multiplies
+#: those modes by 1.37 per sample (linear amplification of the Arnold-Bruls recursion,
+#: spectral radius 0.9, undamped mode): the residual grew 1e7-fold in 0.5 s and Newton
+#: failed (docs/fem_plant.md, "Step-size changes"). A step after a short one therefore
+#: grows by at most this factor, and only after this many steps at the shorter length.
+#: Measured on the recursion: every delay pattern of the harness (1, 5 and 10 plant steps a
+#: sample, pieces down to min_step, jump_substeps 1 to 32) stays below 0.99 per sample.
+MAX_STEP_GROWTH = 8.0
+#: ... the number of steps over which the shortest one bounds the next (see above).
+STEP_GROWTH_WINDOW = 12
 
 _DRIVES = ("motor", "prescribed")
 _HUB_BC = ("clamped", "free")
@@ -112,7 +131,9 @@ class FemPlant:
         possible (:func:`fem_plant.mesh.beam_mesh`).
     step_size : float, default 2e-3
         Largest integrator step h, s. A ``step(u, dt)`` takes ``ceil(dt / h)`` equal steps
-        (after the split of ``jump_substeps``); no step is shorter than ``min_step``.
+        (after the split of ``jump_substeps``); no step is shorter than ``min_step``, and
+        none longer than ``MAX_STEP_GROWTH`` times the shortest of the
+        ``STEP_GROWTH_WINDOW`` steps before it (after a short call the steps grow in stages).
     drive : {"motor", "prescribed"}, default "motor"
         ``"motor"``: the hub turns under the motor torque and friction. ``"prescribed"``:
         the hub angle is imposed (kinematic drive for validation); ``v_m`` is then ignored
@@ -415,6 +436,9 @@ class FemPlant:
         self._solver.InitializeSolver(mbs, self._settings)
         self._loads = (0.0, 0.0)  # the loads the initial accelerations were computed with
         self._split_left = 0.0  # s of integration still to take in jump_substeps pieces
+        # The last integrator steps, s (MAX_STEP_GROWTH); empty after reset: the solver's
+        # initial accelerations are the consistent ones, any first step is safe.
+        self._recent_steps: deque[float] = deque(maxlen=STEP_GROWTH_WINDOW)
         self._steps_taken = 0
 
         self.time = 0.0
@@ -435,7 +459,8 @@ class FemPlant:
         dt : float
             Step length, s, at least ``min_step`` (2e-7 s by default). Taken as
             ``ceil(dt / step_size)`` equal integrator steps, except after an input change
-            (``jump_substeps``).
+            (``jump_substeps``) and after a call much shorter than ``step_size`` (the steps
+            then grow by at most ``MAX_STEP_GROWTH``, docs/fem_plant.md "Step-size changes").
 
         Returns
         -------
@@ -520,29 +545,49 @@ class FemPlant:
         return np.array(response(dt))
 
     def _plan(self, dt: float) -> list[tuple[float, float, int]]:
-        """The integrator segments of one ``step``: (t_start, t_end, equal steps) each.
+        """The integrator steps of one ``step``, as (t_start, t_end, equal steps) groups.
 
         First what is left of the post-jump zone (``_split_left``) in pieces of at most
-        ``step_size / jump_substeps``, then the rest in steps of at most ``step_size``.
-        No step is shorter than ``min_step``: a remainder below it is folded into the
-        neighbouring segment.
+        ``step_size / jump_substeps``, then the rest in steps of at most ``step_size``; each
+        part in equal steps. No sliver: a rest shorter than a piece joins the zone, and a
+        zone left for the next call is at least one piece (a 3e-5 s zone remainder followed
+        by 2 ms steps was the 8.03 ms delay's instability). And no step longer than
+        ``MAX_STEP_GROWTH`` times the shortest of the last ``STEP_GROWTH_WINDOW`` steps:
+        after a short call the steps grow in stages of that factor.
         """
         t = self.time
+        piece = self.step_size / self.jump_substeps
         zone = min(self._split_left, dt)
-        if zone > 0.0 and dt - zone < self.min_step:
+        if zone > 0.0 and dt - zone < piece:
             zone = dt  # no sliver of a regular step after the zone
         self._split_left -= zone
         if self._split_left < self.min_step:
-            self._split_left = 0.0  # nor a sliver of zone in the next call
-        segments = []
+            self._split_left = 0.0
+        elif self._split_left < piece:
+            self._split_left = piece  # nor a sliver of zone at the start of the next call
+        parts = []
         if zone > 0.0:
-            piece = self.step_size / self.jump_substeps
-            segments.append((t, t + zone, max(1, math.ceil(zone / piece - 1e-9))))
-        rest = dt - zone
-        if rest > 0.0:
-            n_steps = max(1, math.ceil(rest / self.step_size - 1e-9))
-            segments.append((t + zone, t + dt, n_steps))
-        return segments
+            parts.append((t, t + zone, piece))
+        if dt - zone > 0.0:
+            parts.append((t + zone, t + dt, self.step_size))
+        groups = []
+        recent = self._recent_steps
+        for start, end, longest in parts:
+            while True:
+                cap = longest
+                if recent:
+                    cap = min(longest, MAX_STEP_GROWTH * min(recent))
+                n_steps = max(1, math.ceil((end - start) / cap - 1e-9))
+                h = (end - start) / n_steps
+                # At the growth cap, take a window's worth of steps, then let them grow.
+                m = n_steps if cap == longest else min(n_steps, STEP_GROWTH_WINDOW)
+                stop = end if m == n_steps else start + m * h
+                groups.append((start, stop, m))
+                recent.extend([h] * min(m, STEP_GROWTH_WINDOW))
+                if m == n_steps:
+                    break
+                start = stop
+        return groups
 
     def _advance(self, t_start: float, t_end: float, n_steps: int) -> None:
         """Advance Exudyn from ``t_start`` to ``t_end`` (s) in ``n_steps`` equal steps."""
@@ -612,9 +657,7 @@ class FemPlant:
                 v_oc = segments[0][2] * slope_diff
             else:
                 slopes = self._q[self._slope_idx]
-                v_oc = sum(
-                    c * slope_angle_difference(slopes[a], slopes[b]) for a, b, c in segments
-                )
+                v_oc = sum(c * slope_angle_difference(slopes[a], slopes[b]) for a, b, c in segments)
             self.signals["v_oc"] = v_oc + self._sys.sensor_feedthrough * float(self.u[1])
             self.signals["slope_difference"] = slope_diff
         self.signals["tip_x"] = float(c * tip[0] + s * tip[1])

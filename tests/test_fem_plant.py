@@ -7,6 +7,7 @@ checks are short.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -516,34 +517,47 @@ def test_a_step_below_min_step_is_refused_before_anything_runs(paper_rig):
     assert fine.min_step == 1e-8  # MIN_STEP_FLOOR: the corruption sets in near 1e-9 s
 
 
-@pytest.mark.parametrize("u_short", [[50.0, 200.0], [1.0, 1.0]])
-def test_a_step_of_min_step_leaves_the_trajectory_unchanged(paper_rig, u_short):
-    # A step of exactly min_step (held input, or carrying an input change) must not
-    # corrupt anything: 0.3 s later the state is where a run without it ends, to 1e-4 of
-    # the signals for the held input (measured 6e-5: the grid differs) and within the
-    # documented cost of an input change on a short step for the jump (measured 2.5 % of
-    # the tip's maximum against a converged reference, as large as an unsplit jump; the
-    # check here only bounds it against the default run, 5 %).
-    def run(short: float) -> np.ndarray:
-        p = FemPlant(paper_rig)
+@pytest.mark.parametrize(
+    ("u_short", "u_after"),
+    [([50.0, 200.0], [50.0, 200.0]), ([50.0, 200.0], [1.0, 1.0]), ([1.0, 1.0], [1.0, 1.0])],
+    ids=["held-then-held", "held-then-jump", "jump-on-the-short-step"],
+)
+def test_a_step_of_min_step_keeps_the_trajectory_accurate(paper_rig, u_short, u_after):
+    # A step of exactly min_step after 3.3 ms of 50 V / 200 V, then the rest of the 10 ms
+    # sample with u_after, then 1 V / 1 V. Reference: the same calls converged (h = 5e-5 s,
+    # jump split in 16, full Newton at 1e-8). Held input throughout the short step and the
+    # sample: no worse than the run without the short step (measured 0.305 % of the v_oc
+    # maximum against 0.310 %; the 1e-4 allows for the different grid). An input change on
+    # the short step or right after it: within 3 % (measured 2.56 %, the documented cost
+    # of an input change integrated from a step much shorter than a piece: the steps after
+    # a short one grow by at most MAX_STEP_GROWTH, docs/fem_plant.md "Step-size changes";
+    # 0.25 % without the short step).
+    def run(short: float, **kw) -> np.ndarray:
+        p = FemPlant(paper_rig, **kw)
         p.step([50.0, 200.0], 0.0033)
         if short:
             p.step(u_short, short)
+        p.step(u_after, 0.01 - short)
         rows = []
-        p.step([1.0, 1.0], 0.01 - short)
         for _ in range(30):
             p.step([1.0, 1.0], 0.01)
             rows.append([p.signals[k] for k in ("theta", "tip_deflection", "v_oc")])
         return np.array(rows)
 
-    base = run(0.0)
-    short = run(FemPlant(paper_rig).min_step)
-    err = np.max(np.abs(short - base), axis=0) / np.max(np.abs(base), axis=0)
+    converged = {"step_size": 5e-5, "jump_substeps": 16, "modified_newton": False}
+    min_step = FemPlant(paper_rig).min_step
+    ref = run(min_step, **converged, newton_tolerance=1e-8)
+    short = run(min_step)
+    scale = np.max(np.abs(ref), axis=0)
+    err = np.max(np.abs(short - ref), axis=0) / scale
     assert np.all(np.isfinite(short))
-    if u_short == [50.0, 200.0]:
-        assert np.all(err < 1e-4), err
+    if u_short == u_after == [50.0, 200.0]:  # the input held through the short step
+        base = run(0.0)
+        ref_base = run(0.0, **converged, newton_tolerance=1e-8)
+        err_base = np.max(np.abs(base - ref_base), axis=0) / scale
+        assert np.all(err < err_base + 1e-4), (err, err_base)
     else:
-        assert np.all(err < 5e-2), err
+        assert np.all(err < 3e-2), err
 
 
 def test_the_post_jump_split_does_not_depend_on_how_the_caller_chops_time(paper_rig):
@@ -574,6 +588,86 @@ def test_the_post_jump_split_does_not_depend_on_how_the_caller_chops_time(paper_
         assert np.all(err < 1e-2), (name, err)
     assert a.solver_statistics()["steps"] == 3 * (8 + 4) + 5
     assert b.solver_statistics()["steps"] == 3 * (4 + 4 + 8) + 10
+
+
+# ---------------------------------------------------------------------------------------
+# Step-size changes: generalized-alpha's stiff modes under a sample pattern of pieces
+# ---------------------------------------------------------------------------------------
+def _delayed_ramp(plant: FemPlant, delay: float, n: int) -> np.ndarray:
+    """A PI-like input (v_m falling 0.14 V a sample from 30 V) through a computational
+    delay: each 10 ms sample is the previous input for ``delay`` s, then the new one (the
+    harness's pieces, docs/modeling.md I1). Rows of [theta, tip_deflection, v_oc] a sample."""
+    rows, u_prev = [], np.zeros(2)
+    for k in range(n):
+        u = np.array([30.0 - 0.14 * k, 0.0])
+        plant.step(u_prev, delay)
+        plant.step(u, 0.01 - delay)
+        rows.append([plant.signals[key] for key in ("theta", "tip_deflection", "v_oc")])
+        u_prev = u
+    return np.array(rows)
+
+
+def test_an_8_03_ms_delay_pattern_integrates_like_a_fine_reference(paper_rig):
+    # The imperfections study's failure, as a direct sequence of step calls: pieces of
+    # 8.03 ms and 1.97 ms with the input changing every sample. The post-jump zone left a
+    # 3e-5 s step before the 2 ms steps of every sample, an up-jump of 67 that makes
+    # generalized-alpha's unresolved axial modes grow by 1.37 a sample (docs/fem_plant.md,
+    # "Step-size changes"): Newton failed at t = 0.498 s ("reduction of step size reached
+    # minimum step size"), after v_oc had drifted 8.6 % off. Reference: h = 2.5e-4 s, jump
+    # split in 16, full Newton at 1e-8, the same pieces. 0.55 s: within 0.3 % of each
+    # signal's maximum (measured 0.11 %, 0.11 % and 0.12 %, as for the 8 ms delay, whose
+    # pattern was always stable).
+    out = _delayed_ramp(FemPlant(paper_rig), 0.00803, 55)
+    ref = _delayed_ramp(
+        FemPlant(
+            paper_rig,
+            step_size=2.5e-4,
+            jump_substeps=16,
+            modified_newton=False,
+            newton_tolerance=1e-8,
+        ),
+        0.00803,
+        55,
+    )
+    err = np.max(np.abs(out - ref), axis=0) / np.max(np.abs(ref), axis=0)
+    assert np.all(err < 3e-3), err
+
+
+def test_integrator_steps_tile_each_call_and_grow_at_most_eightfold(paper_rig, monkeypatch):
+    # The stepping rule that keeps generalized-alpha stable under changing step sizes,
+    # checked on the plan alone (Exudyn's advance replaced by a recorder): over seeded
+    # random calls (dt log-uniform from min_step to 20 ms, input changing or held), each
+    # call's steps tile [t, t + dt] exactly, none is shorter than min_step or longer than
+    # step_size, and none is longer than MAX_STEP_GROWTH times the shortest of the
+    # STEP_GROWTH_WINDOW steps before it. Without the rule a 2e-7 s call was followed by
+    # a 0.25 ms step (1250 times longer); without the zone rounding a 3e-5 s zone remainder
+    # by a 2 ms step.
+    from fem_plant.plant import MAX_STEP_GROWTH, STEP_GROWTH_WINDOW
+
+    p = FemPlant(paper_rig)
+    calls: list[list[tuple[float, float, int]]] = []
+    monkeypatch.setattr(p, "_advance", lambda t0, t1, n: calls[-1].append((t0, t1, n)))
+    rng = np.random.default_rng(7)
+    steps: list[float] = []
+    u = np.zeros(2)
+    for _ in range(400):
+        dt = float(np.exp(rng.uniform(np.log(p.min_step), np.log(0.02))))
+        if rng.random() < 0.5:
+            u = rng.uniform(-20.0, 20.0, 2)
+        t = p.time
+        calls.append([])
+        p.step(u, dt)
+        groups = calls[-1]
+        assert groups[0][0] == t and groups[-1][1] == t + dt
+        for (_, end, _), (start, _, _) in itertools.pairwise(groups):
+            assert start == end
+        for t0, t1, n in groups:
+            steps += [(t1 - t0) / n] * n
+    h = np.array(steps)
+    assert h.min() >= p.min_step * (1 - 1e-9) and h.max() <= p.step_size * (1 + 1e-9)
+    window_min = np.array([h[max(0, i - STEP_GROWTH_WINDOW) : i].min() for i in range(1, len(h))])
+    assert np.all(h[1:] <= MAX_STEP_GROWTH * window_min * (1 + 1e-9))
+    assert np.max(h[1:] / window_min) > 7.9  # the bound is reached, not just respected
 
 
 # ---------------------------------------------------------------------------------------
