@@ -205,6 +205,49 @@ def test_tiny_delays_on_the_fem_round_to_its_step_grid() -> None:
     assert short.completed and short.meta["loop"]["applied_delay_s"] == 3e-7
 
 
+@pytest.mark.parametrize("delay", [2e-6, 0.00803, TS - 2e-6])
+def test_fractional_delays_near_a_step_boundary_on_the_fem_match_a_fine_reference(
+    delay: float,
+) -> None:
+    # The pieces of these delays used to make the FEM fail within 0.45 s ("Newton did not
+    # converge ... reduction of step size reached minimum step size", at t = 0.14, 0.39 and
+    # 0.13 s): a short step (the 2e-6 s piece, or a 3e-5 s remainder of the post-jump zone
+    # for 8.03 ms) followed by much longer ones every sample, which generalized-alpha's
+    # unresolved axial modes do not survive (docs/fem_plant.md, "Step-size changes").
+    # Reference: the same loop on the FEM at h = 2.5e-4 s, jump split in 16, full Newton at
+    # 1e-8. Seeded random inputs jumping at every sample: within 1 % of each signal's
+    # maximum (measured at most 0.7 %, the default's documented accuracy for such inputs).
+    rig = RigSpec.paper()
+    u = _input_sequence(50)
+    loop = LoopOptions(delay=delay)
+    run = simulate(FemPlant(rig), _open_loop(u), [0, 0], 0.45, TS, loop=loop)
+    fine = FemPlant(
+        rig, step_size=2.5e-4, jump_substeps=16, modified_newton=False, newton_tolerance=1e-8
+    )
+    ref = simulate(fine, _open_loop(u), [0, 0], 0.45, TS, loop=loop)
+    assert run.completed and ref.completed, run.error
+    for name in ("theta", "tip_deflection", "v_oc"):
+        err = np.max(np.abs(run.signals[name] - ref.signals[name]))
+        assert err < 1e-2 * np.max(np.abs(ref.signals[name])), (name, err)
+
+
+def test_the_imperfections_study_s_failing_delay_completes_in_closed_loop() -> None:
+    # The study's case: the paper's ideal rig, PI controller, 57 deg step, only the 8.03 ms
+    # computational delay. The FEM failed at t = 0.50 s; 0.6 s now completes, with the hub
+    # on its way to the set point (PI: 0.57 rad at 0.5 s).
+    from studies.build import build_run, simulate_run
+
+    config = {
+        "plant": "fem",
+        "controller": {"kind": "pi"},
+        "manoeuvre": {"set_point_deg": 57.0, "duration": 0.6},
+        "loop": {"delay": 0.00803},
+    }
+    run = simulate_run(build_run(config))
+    assert run.completed, run.error
+    assert 0.3 < run.signals["theta"][-1] < math.radians(57.0)
+
+
 def test_delay_must_be_within_one_sample() -> None:
     plant = LinearPlant(AssumedModesModel(RigSpec.paper(), 1))
     with pytest.raises(InputError, match=r"^loop\.delay must be in \[0, Ts = 0\.01 s\]"):
