@@ -166,14 +166,18 @@ def best_and_worst(table: pd.DataFrame) -> tuple[pd.Series | None, pd.Series | N
 
 # ---------------------------------------------------------------------------- ranking
 def rank_parameters(
-    table: pd.DataFrame, study: dict[str, Any], params: Sequence[Parameter]
+    table: pd.DataFrame,
+    study: dict[str, Any],
+    params: Sequence[Parameter],
+    metrics: Sequence[str] = RANKED_METRICS,
 ) -> pd.DataFrame:
-    """One row per (metric, parameter) of :data:`RANKED_METRICS`, grouped by metric, the
+    """One row per (metric, parameter) of ``metrics`` (default :data:`RANKED_METRICS`),
+    grouped by metric, the
     most degrading first (``ranking.csv``), by :data:`METHODS` ``"spearman"`` (Monte Carlo)
     or ``"one-at-a-time"`` (grids). ``worst_degradation_percent`` is inf when a case on the
     slice was unstable or never settled, NaN when there is nothing to compare."""
     out: list[dict[str, Any]] = []
-    for metric in RANKED_METRICS if len(table) else ():
+    for metric in metrics if len(table) else ():
         if study["monte_carlo"]:
             entries = [_rank_spearman(p, table, metric) for p in params]
             entries.sort(key=lambda e: -e["score"] if e["score"] == e["score"] else 1.0)

@@ -169,7 +169,9 @@ def _monte_carlo_part(
         if (sub.part == "monte_carlo").sum() < 3:
             continue
         params = study_parameters(sub, mc_study)
-        ranking = rank_parameters(sub, mc_study, params)
+        # residual oscillation, not vibration: gravity's static sag is not vibration
+        metrics = ("residual_oscillation_m", "settling_time_s")
+        ranking = rank_parameters(sub, mc_study, params, metrics)
         frames.append(ranking.assign(group=name))
         counts = sub[sub.part == "monte_carlo"].status.value_counts()
         lines += [f"### Monte Carlo{', ' + name if name else ''}", "",
@@ -179,8 +181,8 @@ def _monte_carlo_part(
     ranking = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
     ranking.to_csv(out / "ranking.csv", index=False)
     if lines:
-        lines += ["Residual vibration here is the table's `residual_vibration_m` (RMS about "
-                  "zero: a static deflection such as gravity's sag counts). As CSV: "
+        lines += ["Residual oscillation: the table's `residual_oscillation_m` (RMS about the "
+                  "mean over the last second: gravity's static sag does not count). As CSV: "
                   "[ranking.csv](ranking.csv) (column `group`).", ""]  # fmt: skip
     return lines or ["No Monte Carlo draws."], ranking
 

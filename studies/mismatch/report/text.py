@@ -36,6 +36,7 @@ METRIC_NAMES: dict[str, str] = {
     "peak_tip_deflection_m": "peak tip deflection",
     "rms_tip_deflection_m": "RMS tip deflection",
     "residual_vibration_m": "residual vibration",
+    "residual_oscillation_m": "residual oscillation",
     "peak_v_m_V": "peak v_m",
     "peak_v_p_V": "peak v_p",
     "effort_v_m_V2s": "v_m effort",
