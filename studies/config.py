@@ -140,13 +140,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
 #: when it equals its default (``loop``).
 ID_NEUTRAL_DEFAULTS: dict[str, Any] = {
     "predictor.film_mechanics": False,
-    "loop": {
-        "delay": 0.0,
-        "v_theta_bits": 0,
-        "v_theta_range": [-10.0, 10.0],
-        "v_oc_bits": 0,
-        "v_oc_range": [-10.0, 10.0],
-    },
+    "loop": copy.deepcopy(DEFAULT_CONFIG["loop"]),
 }
 #: The most bits a configured ADC may have (one source: studies.loop.MAX_BITS).
 MAX_ADC_BITS = MAX_BITS

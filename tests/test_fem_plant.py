@@ -17,6 +17,7 @@ from scipy.optimize import curve_fit
 pytest.importorskip("exudyn")
 
 from fem_plant.plant import FemPlant, PlantError
+from fem_plant.rig import RigSpec
 from reduced_model import AssumedModesModel, LinearPlant
 from reduced_model.modes import clamped_free_roots
 from studies.plant import SIGNAL_UNITS, Plant
@@ -454,21 +455,20 @@ def _motor_step_outputs(plant: FemPlant, duration: float) -> np.ndarray:
     return np.array(rows)
 
 
+def _fine_reference(rig: RigSpec) -> FemPlant:
+    """The accuracy reference of these tests: h = 2.5e-4 s, the jump split in 16, full
+    Newton at 1e-8 (its own error is ~0.01 %, docs/fem_plant.md)."""
+    return FemPlant(
+        rig, step_size=2.5e-4, jump_substeps=16, modified_newton=False, newton_tolerance=1e-8
+    )
+
+
 def test_default_step_size_is_accurate_on_the_40_volt_step(paper_rig):
     # Reference: the same model at h = 2.5e-4 s with the jump split in 16 and full Newton
     # at 1e-8 (its own error is ~0.01 %, docs/fem_plant.md). 0.5 s of Fig. 4's 40 V step:
     # the default (h = 2 ms, split 8) must stay within 0.3 % of each signal's maximum
     # (measured ~0.1 % over 5 s); without the split it is 0.8 %, which this would catch.
-    ref = _motor_step_outputs(
-        FemPlant(
-            paper_rig,
-            step_size=2.5e-4,
-            jump_substeps=16,
-            modified_newton=False,
-            newton_tolerance=1e-8,
-        ),
-        0.5,
-    )
+    ref = _motor_step_outputs(_fine_reference(paper_rig), 0.5)
     out = _motor_step_outputs(FemPlant(paper_rig), 0.5)
     err = np.max(np.abs(out - ref), axis=0) / np.max(np.abs(ref), axis=0)
     assert np.all(err < 3e-3), err
@@ -618,17 +618,7 @@ def test_an_8_03_ms_delay_pattern_integrates_like_a_fine_reference(paper_rig):
     # signal's maximum (measured 0.11 %, 0.11 % and 0.12 %, as for the 8 ms delay, whose
     # pattern was always stable).
     out = _delayed_ramp(FemPlant(paper_rig), 0.00803, 55)
-    ref = _delayed_ramp(
-        FemPlant(
-            paper_rig,
-            step_size=2.5e-4,
-            jump_substeps=16,
-            modified_newton=False,
-            newton_tolerance=1e-8,
-        ),
-        0.00803,
-        55,
-    )
+    ref = _delayed_ramp(_fine_reference(paper_rig), 0.00803, 55)
     err = np.max(np.abs(out - ref), axis=0) / np.max(np.abs(ref), axis=0)
     assert np.all(err < 3e-3), err
 

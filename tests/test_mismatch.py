@@ -543,21 +543,24 @@ def test_results_of_other_code_are_recomputed(tmp_path, monkeypatch) -> None:
     assert [case_id(c) for c in seen] == [spec.cases()[1].case_id]
 
 
+def _reduced_outcome(errors: dict) -> dict:
+    """The result of the 4 s nominal case on the reduced truth with these predictor errors."""
+    spec = study_from_dict(
+        {
+            "name": "outcome",
+            "plant": "reduced",
+            "manoeuvre": {"duration": 4.0},
+            "predictor": {"errors": errors},
+        }
+    )
+    return run_case(spec.cases()[0].config)
+
+
 def test_sustained_oscillation_is_classified_unstable() -> None:
     # The predictor believes the motor 10 times weaker than it is: the loop does not
     # diverge (the amplifier limits hold it) but keeps oscillating at ~0.1 L (criterion 5).
     # A 40 % EI error, by contrast, leaves a decaying residual: ok.
-    def outcome(errors: dict) -> dict:
-        spec = study_from_dict(
-            {
-                "name": "limit_cycle",
-                "plant": "reduced",
-                "manoeuvre": {"duration": 4.0},
-                "predictor": {"errors": errors},
-            }
-        )
-        return run_case(spec.cases()[0].config)
-
+    outcome = _reduced_outcome
     cycle = outcome({"torque_constant": -0.9})
     assert cycle["status"] == "unstable"
     assert cycle["reason"].startswith("sustained oscillation (limit cycle)")
@@ -571,17 +574,7 @@ def test_an_actuator_limit_cycle_is_classified_unstable() -> None:
     # between +-50 V (21 mean crossings in the last second measured) while the tip
     # oscillates at 5 mm RMS, below criterion 5's 1 % of L: criterion 6 must catch it. A
     # +50 % error (inside the robust set) settles: ok.
-    def outcome(errors: dict) -> dict:
-        spec = study_from_dict(
-            {
-                "name": "actuator_cycle",
-                "plant": "reduced",
-                "manoeuvre": {"duration": 4.0},
-                "predictor": {"errors": errors},
-            }
-        )
-        return run_case(spec.cases()[0].config)
-
+    outcome = _reduced_outcome
     cycle = outcome({"hub_inertia": 1.0})
     assert cycle["status"] == "unstable"
     assert cycle["reason"].startswith("sustained input oscillation (actuator limit cycle): v_m")

@@ -138,29 +138,36 @@ def test_linear_controller_needs_a_gain(paper) -> None:
         linear_controller(mpc)
 
 
-def test_boundary_matches_the_fem_study() -> None:
-    """The shipped EI/J_h study (docs/studies/ei_jh_grid, run with the previous defaults)
-    against the linear loop of the same controller around the 8-mode truth (stiffness
-    damping like the FEM, G7): at J_h error 0 the linear loop goes unstable at an EI
-    error of +69.5 % (measured); the FEM run, 4 s, is 'ok' at +80 % (linear growth only
-    0.14 1/s, too slow to trip the study's criteria in 4 s) and a limit cycle at +150 %
-    (growth 0.89 1/s, the amplifier limits hold the oscillation). Every FEM case marked
-    unstable is linearly unstable."""
-    truth = RigSpec.paper()
+def test_boundary_of_the_previous_defaults() -> None:
+    """The linear loop of the previous defaults around the 8-mode truth (stiffness damping
+    like the FEM, G7): at J_h error 0 it goes unstable at an EI error of +69.5 % (measured;
+    docs/controller.md); with those defaults the FEM study had its limit cycles at +150 %
+    and +300 %."""
     b = predicted_boundary(
-        truth, "bending_stiffness", [0.4, 0.8, 1.5], controller=previous_defaults_mpc
+        RigSpec.paper(), "bending_stiffness", [0.4, 0.8, 1.5], controller=previous_defaults_mpc
     )
     assert len(b) == 1 and 0.6 < b[0][0] < 0.8 and not b[0][2]
+
+
+def test_boundary_matches_the_fem_study() -> None:
+    """The shipped EI/J_h study (docs/studies/ei_jh_grid, 45 FEM cases, run with the current
+    defaults) against the linear loop of the same controller around the 8-mode truth: the
+    9 cases the FEM run marks unstable (the J_h +100 % row from EI -40 %, and EI +300 % with
+    J_h +50 %: actuator limit cycles) are exactly the linearly unstable ones (spectral
+    radius > 1), and every ok case is linearly stable. A wrong law, plant or criterion
+    would break the case-for-case agreement."""
+    truth = RigSpec.paper()
     with (STUDY / "cases.csv").open() as handle:
-        unstable = [row for row in csv.DictReader(handle) if row["status"] == "unstable"]
-    assert len(unstable) == 9
-    for row in unstable:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 45
+    assert sum(row["status"] == "unstable" for row in rows) == 9
+    for row in rows:
         errors = {
             name: float(row[f"predictor.errors.{name}"])
             for name in ("bending_stiffness", "hub_inertia")
         }
-        cl = closed_loop_with_errors(truth, errors, controller=previous_defaults_mpc)
-        assert cl.spectral_radius > 1.0, errors
+        cl = closed_loop_with_errors(truth, errors)
+        assert (cl.spectral_radius > 1.0) == (row["status"] == "unstable"), (errors, row["status"])
 
 
 def test_design_criterion_of_the_defaults() -> None:

@@ -218,6 +218,17 @@ def _outcomes(table: pd.DataFrame, study: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _roles_table(roles: dict[str, tuple[str, pd.Series]]) -> list[str]:
+    """The best, nominal and worst cases: role, label, id, status, the ranked metrics."""
+    header = ["role", "case", "id", "status", *[metric_header(m) for m in RANKED_METRICS]]
+    rows = [
+        [role, label, f"`{r['case_id']}`", r["status"],
+         *[_metric_text(r, m) for m in RANKED_METRICS]]
+        for role, (label, r) in roles.items()
+    ]  # fmt: skip
+    return markdown_table(header, rows)
+
+
 def _case_table(table: pd.DataFrame, params: list[Parameter], metrics: list[str]) -> list[str]:
     shown = table
     note = []
@@ -415,13 +426,7 @@ def write_report(results_dir: str | Path, *_legacy: Any, recording: bool = True)
         "",
     ]
     if roles:
-        header = ["role", "case", "id", "status", *[metric_header(m) for m in RANKED_METRICS]]
-        rows = [
-            [role, label, f"`{r['case_id']}`", r["status"],
-             *[_metric_text(r, m) for m in RANKED_METRICS]]
-            for role, (label, r) in roles.items()
-        ]  # fmt: skip
-        md += [*markdown_table(header, rows), ""]
+        md += [*_roles_table(roles), ""]
     else:
         md += ["- no case to draw (no completed case and no nominal result)"]
     if summary["figure"] is not None:
@@ -488,13 +493,7 @@ def _write_sweep_report(
            "`part`, `sweep_key`), or `studies.mismatch.load_results(folder)`.", ""]  # fmt: skip
     md += ["## Best, nominal and worst cases", ""]
     if roles:
-        header = ["role", "case", "id", "status", *[metric_header(m) for m in RANKED_METRICS]]
-        rows = [
-            [role, label, f"`{r['case_id']}`", r["status"],
-             *[_metric_text(r, m) for m in RANKED_METRICS]]
-            for role, (label, r) in roles.items()
-        ]  # fmt: skip
-        md += [*markdown_table(header, rows), ""]
+        md += [*_roles_table(roles), ""]
     if summary["figure"] is not None:
         md += [f"![best, nominal and worst](figures/{summary['figure'].name})", ""]
     if summary["rrd"] is not None:
