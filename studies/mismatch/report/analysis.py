@@ -157,9 +157,12 @@ def pretty(row: pd.Series, params: Sequence[Parameter]) -> str:
     return ", ".join(f"{p.name} {p.format(row[p.key])}" for p in params)
 
 
-def best_and_worst(table: pd.DataFrame) -> tuple[pd.Series | None, pd.Series | None]:
-    """The ok cases with the smallest and the largest finite residual vibration."""
-    rv = table.loc[table.status == "ok", "residual_vibration_m"].astype(float)
+def best_and_worst(
+    table: pd.DataFrame, metric: str = "residual_vibration_m"
+) -> tuple[pd.Series | None, pd.Series | None]:
+    """The ok cases with the smallest and the largest finite ``metric`` (default the
+    residual vibration)."""
+    rv = table.loc[table.status == "ok", metric].astype(float)
     rv = rv[np.isfinite(rv)]
     return (None, None) if rv.empty else (table.loc[rv.idxmin()], table.loc[rv.idxmax()])
 

@@ -10,6 +10,7 @@ import json
 import logging
 import math
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -218,12 +219,14 @@ def _outcomes(table: pd.DataFrame, study: dict[str, Any]) -> list[str]:
     return lines
 
 
-def _roles_table(roles: dict[str, tuple[str, pd.Series]]) -> list[str]:
-    """The best, nominal and worst cases: role, label, id, status, the ranked metrics."""
-    header = ["role", "case", "id", "status", *[metric_header(m) for m in RANKED_METRICS]]
+def _roles_table(
+    roles: dict[str, tuple[str, pd.Series]], metrics: Sequence[str] = RANKED_METRICS
+) -> list[str]:
+    """The best, nominal and worst cases: role, label, id, status, ``metrics``."""
+    header = ["role", "case", "id", "status", *[metric_header(m) for m in metrics]]
     rows = [
         [role, label, f"`{r['case_id']}`", r["status"],
-         *[_metric_text(r, m) for m in RANKED_METRICS]]
+         *[_metric_text(r, m) for m in metrics]]
         for role, (label, r) in roles.items()
     ]  # fmt: skip
     return markdown_table(header, rows)
@@ -468,7 +471,9 @@ def _write_sweep_report(
         ["No Monte Carlo block."], None)  # fmt: skip
     for stale in ("stability.csv",) if not study["monte_carlo"] else ():
         (out / stale).unlink(missing_ok=True)
-    best, worst = best_and_worst(table)
+    # by residual oscillation: a sweep over gravity would make its static sag the "worst"
+    pick = "residual_oscillation_m" if "residual_oscillation_m" in table else RANKED_METRICS[0]
+    best, worst = best_and_worst(table, pick)
     nominal = table[table.nominal.astype(bool) & (table.status != "failed")]
     roles = {role: (pretty(row, params), row) for role, row in (
         ("best", best), ("nominal", nominal.iloc[0] if len(nominal) else None), ("worst", worst)
@@ -491,9 +496,11 @@ def _write_sweep_report(
     md += _case_table(table, params[:0], table_metrics) if len(table) else ["No results."]
     md += ["", "Case labels and every configuration key: [cases.csv](cases.csv) (columns "
            "`part`, `sweep_key`), or `studies.mismatch.load_results(folder)`.", ""]  # fmt: skip
-    md += ["## Best, nominal and worst cases", ""]
+    md += ["## Best, nominal and worst cases", "",
+           "Best and worst: the ok cases with the smallest and the largest "
+           f"{metric_label(pick)[0]}.", ""]  # fmt: skip
     if roles:
-        md += [*_roles_table(roles), ""]
+        md += [*_roles_table(roles, (pick, *RANKED_METRICS[1:])), ""]
     if summary["figure"] is not None:
         md += [f"![best, nominal and worst](figures/{summary['figure'].name})", ""]
     if summary["rrd"] is not None:
