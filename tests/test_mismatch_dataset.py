@@ -61,7 +61,7 @@ def study(tmp_path_factory: pytest.TempPathFactory) -> Path:
         raise RunError("plant failed during sample 3 (t = 0.03 s): injected for the test")
 
     with pytest.MonkeyPatch.context() as monkeypatch:
-        monkeypatch.setattr(studies.mismatch.case, "simulate", broken)
+        monkeypatch.setattr(studies.mismatch.case, "simulate_run", broken)
         failed = run_case_safely(case.config)
     failed.update(label=case.label, variation=case.variation, code=CODE, trajectory=None)
     (out / "cases" / f"{case.case_id}.json").write_text(json.dumps(failed, default=float))

@@ -93,7 +93,7 @@ def _no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
 
     for module, name in (
         (studies.harness, "simulate"),
-        (studies.mismatch.case, "simulate"),
+        (studies.mismatch.case, "simulate_run"),
         (studies.mismatch.case, "run_case"),
         (studies.mismatch.case, "build_case"),
         (studies.mismatch, "run_case"),

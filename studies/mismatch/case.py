@@ -45,9 +45,8 @@ from typing import Any
 import numpy as np
 
 from fem_plant.rig import AmplifierLimits
-from studies.build import BuiltRun, build_run, make_plant, quintic_reference
+from studies.build import BuiltRun, build_run, quintic_reference, simulate_run
 from studies.config import DEFAULT_CONFIG, PARAMETER_ERRORS, config_id, normalise_config
-from studies.harness import simulate
 from studies.metrics import positioning_metrics
 from studies.trajectory import Trajectory
 
@@ -176,18 +175,9 @@ def run_case(
     built = build_case(config)
     config = built.config
     cid = config_id(config)
-    plant = make_plant(config)
-    man, ctrl = config["manoeuvre"], config["controller"]
     truth = built.truth
-    traj = simulate(
-        plant,
-        built.controller,
-        built.reference,
-        man["duration"],
-        ctrl["Ts"],
-        preview=built.preview,
-        loop=built.loop,  # the loop table and manoeuvre.noise_std (studies.config.loop_options)
-        seed=man["seed"],
+    traj = simulate_run(  # the configuration's duration, Ts, reference, loop, noise seed
+        built,
         abort=_divergence_monitor(built.theta_ref, truth.beam.length),
         shape_interval=shape_interval if config["plant"] == "fem" else None,
         meta={"case_id": cid},

@@ -381,8 +381,6 @@ def _table(records: list[dict[str, Any]], study: dict[str, Any]) -> pd.DataFrame
         if name not in METRIC_UNITS:
             dtype = None
         columns[name] = _column([m.get(name) for m in metrics], dtype)
-    columns["part"] = _column(["grid"] * len(records), "str")
-    columns["sweep_key"] = _column([None] * len(records), "str")
     columns["wall_time_s"] = _column([r.get("wall_time_s") for r in records], "float64")
     columns["trajectory"] = _column(
         [f"cases/{r['trajectory']}" if r.get("trajectory") else None for r in records], "str"
