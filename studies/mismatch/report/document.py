@@ -219,6 +219,23 @@ def _outcomes(table: pd.DataFrame, study: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _summary_cases(
+    table: pd.DataFrame,
+    params: list[Parameter],
+    out: Path,
+    recording: bool,
+    metric: str = RANKED_METRICS[0],
+) -> tuple[dict[str, tuple[str, pd.Series]], dict[str, Any]]:
+    """The best and worst ok cases by ``metric`` and the nominal, as role -> (label, row),
+    and their summary figure and recording (:func:`summary_runs`)."""
+    best, worst = best_and_worst(table, metric)
+    nominal = table[table.nominal.astype(bool) & (table.status != "failed")]
+    roles = {role: (pretty(row, params), row) for role, row in (
+        ("best", best), ("nominal", nominal.iloc[0] if len(nominal) else None), ("worst", worst)
+    ) if row is not None}  # fmt: skip
+    return roles, summary_runs(roles, out, out / "figures" / "summary_runs.png", recording)
+
+
 def _roles_table(
     roles: dict[str, tuple[str, pd.Series]], metrics: Sequence[str] = RANKED_METRICS
 ) -> list[str]:
@@ -346,12 +363,7 @@ def write_report(results_dir: str | Path, *_legacy: Any, recording: bool = True)
         heatmap_figure(study, *params, table, metric, figures / f"heatmap_{metric}.png")
         heatmaps.append((metric, f"figures/heatmap_{metric}.png"))
 
-    best, worst = best_and_worst(table)
-    nominal = table[table.nominal.astype(bool) & (table.status != "failed")]
-    roles = {role: (pretty(row, params), row) for role, row in (
-        ("best", best), ("nominal", nominal.iloc[0] if len(nominal) else None), ("worst", worst)
-    ) if row is not None}  # fmt: skip
-    summary = summary_runs(roles, out, figures / "summary_runs.png", recording)
+    roles, summary = _summary_cases(table, params, out, recording)
 
     md = [f"# Mismatch study `{study['name']}`", ""]
     md += [study["description"].strip(), ""] if study["description"].strip() else []
@@ -473,12 +485,7 @@ def _write_sweep_report(
         (out / stale).unlink(missing_ok=True)
     # by residual oscillation: a sweep over gravity would make its static sag the "worst"
     pick = "residual_oscillation_m" if "residual_oscillation_m" in table else RANKED_METRICS[0]
-    best, worst = best_and_worst(table, pick)
-    nominal = table[table.nominal.astype(bool) & (table.status != "failed")]
-    roles = {role: (pretty(row, params), row) for role, row in (
-        ("best", best), ("nominal", nominal.iloc[0] if len(nominal) else None), ("worst", worst)
-    ) if row is not None}  # fmt: skip
-    summary = summary_runs(roles, out, out / "figures" / "summary_runs.png", recording)
+    roles, summary = _summary_cases(table, params, out, recording, pick)
     metrics = [m for m in study["metrics"] or RANKED_METRICS if m in table]
 
     md = [f"# Study `{study['name']}`", ""]

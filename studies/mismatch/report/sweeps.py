@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from studies.mismatch.report.text import fmt, markdown_table, metric_label, slug
+from studies.mismatch.report.text import fmt, markdown_table, metric_header, metric_label, slug
 
 __all__ = [
     "SWEEP_METRICS",
@@ -68,18 +68,6 @@ RESIDUAL_WINDOW = 1.0
 #: The metrics of the sweep tables and figures, in order.
 SWEEP_METRICS: tuple[str, ...] = tuple(THRESHOLDS)
 BASE_LABEL = "base"
-
-
-def _label(metric: str) -> tuple[str, str, float]:
-    """(name, display unit, factor from SI) of a sweep metric."""
-    if metric == "residual_oscillation_m":
-        return "residual oscillation", "mm", 1e3
-    return metric_label(metric)
-
-
-def _header(metric: str) -> str:
-    name, unit, _ = _label(metric)
-    return f"{name} ({unit})"
 
 
 def residual_oscillation(table: pd.DataFrame, results_dir: Path | None) -> pd.Series:
@@ -115,7 +103,7 @@ def threshold_text(metric: str) -> str:
     kind, value, floor = THRESHOLDS[metric]
     text = f"+{value * 100:.0f} %" if kind == "relative" else f"x{value:g}"
     if floor:
-        _, unit, factor = _label(metric)
+        _, unit, factor = metric_label(metric)
         text += f" and > {floor * factor:g} {unit}"
     return text
 
@@ -284,7 +272,7 @@ def sweep_headline(first: pd.DataFrame, names: dict[str, str]) -> list[str]:
         return ["No sweep result."]
     lines = []
     for metric in SWEEP_METRICS:
-        label = _label(metric)[0]
+        label = metric_label(metric)[0]
         lines.append(f"- **{label}** (degraded: {threshold_text(metric)} over the base):")
         for group, sub in first.groupby("group", sort=False):
             order = sub.assign(
@@ -330,7 +318,7 @@ def sweep_figure(rows: pd.DataFrame, axis: str, title: str, path: Path) -> None:
     fig, axes = plt.subplots(1, len(SWEEP_METRICS), figsize=(4.2 * len(SWEEP_METRICS), 3.4))
     markers = {"unstable": "x", "limit cycle": "x", "not settled": "^", "failed": "s"}
     for ax, metric in zip(axes, SWEEP_METRICS, strict=True):
-        name, unit, factor = _label(metric)
+        name, unit, factor = metric_label(metric)
         for i, (group, g) in enumerate(sub.groupby("group", sort=False)):
             colour = f"C{i}"
             ok = g[g["outcome"] == "ok"]
@@ -387,7 +375,7 @@ def sweep_section(
         "study lists them (mild to severe), after the base level (every imperfection off). "
         "Each level is compared with the base case of its own controller. A metric is "
         "*degraded* when it exceeds the base's by: "
-        + ", ".join(f"{_header(m)} {threshold_text(m)}" for m in SWEEP_METRICS)
+        + ", ".join(f"{metric_header(m)} {threshold_text(m)}" for m in SWEEP_METRICS)
         + ". A level *fails* when its case is unstable (a divergence criterion), in a limit "
         "cycle (a sustained tip oscillation above 1 % of L, or the inputs oscillating over "
         "half their amplifier range), failed (the plant or controller "
@@ -405,7 +393,7 @@ def sweep_section(
         "[sweeps.csv](sweeps.csv); first levels: [sweep_thresholds.csv](sweep_thresholds.csv).",
         "",
     ]
-    header = ["first level", *[_header(m) for m in SWEEP_METRICS], "fails at"]
+    header = ["first level", *[metric_header(m) for m in SWEEP_METRICS], "fails at"]
     summary = []
     for r in first.itertuples():
         cells = [
@@ -432,7 +420,7 @@ def sweep_section(
         for r in sub.itertuples():
             cells = []
             for m in SWEEP_METRICS:
-                _, _, factor = _label(m)
+                _, _, factor = metric_label(m)
                 value = getattr(r, m)
                 ratio = getattr(r, f"{m}_ratio")
                 text = fmt(value * factor) if math.isfinite(value) else "NaN"
@@ -443,7 +431,7 @@ def sweep_section(
             table_rows.append([r.level, r.group, r.outcome, *cells, f"`{r.case_id}`"])
         md += markdown_table(
             ["level", "controller" if "controller.kind" in study["grid"] else "group",
-             "outcome", *[_header(m) for m in SWEEP_METRICS], "case"],
+             "outcome", *[metric_header(m) for m in SWEEP_METRICS], "case"],
             table_rows,
         )  # fmt: skip
         md += ["", f"![{title}](figures/{path.name})", ""]
