@@ -9,7 +9,8 @@ of 4 to 9 ms in the paper job instead of under 1 ms (issue 13, section 1;
 
 The thread count of OpenBLAS, OpenMP and MKL is read from the environment when the library
 is loaded, i.e. when numpy is first imported, so :func:`limit_blas_threads` must run before
-that: ``studies/__init__.py`` imports no numpy, and ``studies/__main__.py`` and the
+that: ``studies/__init__.py`` imports no numpy, and ``studies.__main__.run`` (both
+``python -m studies`` and the installed ``flexlink-studies``) and the
 benchmarks call it first. A variable the user set is left alone (``OPENBLAS_NUM_THREADS=2
 python -m studies ...`` gets two threads).
 """

@@ -45,6 +45,24 @@ def test_studies_entry_point_sets_one_thread_before_numpy() -> None:
     assert _python(code).splitlines()[-1] == "['1', '1', '1']"
 
 
+def test_installed_command_sets_one_thread_before_numpy() -> None:
+    # flexlink-studies is studies.__main__:run (pyproject): importing that module loads no
+    # numpy, and run() sets the variables before it imports the CLI
+    code = (
+        "import os, sys\n"
+        "import studies.__main__ as entry\n"
+        "print('numpy' in sys.modules)\n"
+        "try:\n"
+        "    entry.run(['--help'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        f"print([os.environ.get(v) for v in {BLAS_THREAD_VARIABLES!r}])"
+    )
+    lines = _python(code).splitlines()
+    assert lines[0] == "False"
+    assert lines[-1] == "['1', '1', '1']"
+
+
 def test_user_setting_is_kept() -> None:
     code = (
         "import os\n"
