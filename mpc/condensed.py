@@ -24,6 +24,7 @@ from mpc._checks import FloatArray, frozen
 from mpc.errors import MPCError
 from mpc.prediction import PredictionMatrices, prediction_matrices
 from mpc.problem import MPCProblem
+from mpc.terminal import terminal_cost
 
 __all__ = ["CondensedQP", "build_condensed_qp"]
 
@@ -67,6 +68,11 @@ class CondensedQP:
         0 or 1.
     problem : MPCProblem
         The problem the QP was built from.
+    terminal : tuple of ndarray or None
+        ``(J_z, J_x, J_r, W)``: with a terminal weight, the deviation at the end of the
+        horizon is ``xi = J_z z_u + J_x x_hat + J_r r(k+p)`` and the terminal cost
+        ``xi^T W xi`` (``W`` = terminal_weight x the tail's ``P - Q``, :mod:`mpc.terminal`);
+        None without one.
     """
 
     H: FloatArray
@@ -90,6 +96,7 @@ class CondensedQP:
     scale_z: FloatArray
     n_slack: int
     problem: MPCProblem
+    terminal: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
 
     @property
     def nz(self) -> int:
@@ -120,11 +127,20 @@ class CondensedQP:
         dU = np.diff(np.vstack([u_prev, U]), axis=0) / pb.input_scale * pb.move_weights
         Uall = self.pred.blocking @ U.ravel()
         eu = (Uall.reshape(pb.p, pb.nu) - pb.input_target) / pb.input_scale * pb.input_weights
-        return float(np.sum(ey**2) + np.sum(dU**2) + np.sum(eu**2))
+        tail = 0.0
+        if self.terminal is not None:
+            Jz, Jx, Jr, W = self.terminal
+            xi = Jz @ (U.ravel() / self.scale_z) + Jx @ x_hat + Jr @ R[-1]
+            tail = float(xi @ W @ xi)
+        return float(np.sum(ey**2) + np.sum(dU**2) + np.sum(eu**2)) + tail
 
 
 def build_condensed_qp(
-    problem: MPCProblem, A: FloatArray, B: FloatArray, C: FloatArray
+    problem: MPCProblem,
+    A: FloatArray,
+    B: FloatArray,
+    C: FloatArray,
+    n_model: int | None = None,
 ) -> CondensedQP:
     """Build the condensed QP of ``problem`` on the prediction model (A, B, C).
 
@@ -134,6 +150,9 @@ def build_condensed_qp(
     A : ndarray, shape (n_x, n_x)
     B : ndarray, shape (n_x, nu)
     C : ndarray, shape (ny, n_x)
+    n_model : int, optional
+        Number of model states; the remaining ``n_x - n_model`` are held disturbance
+        states (the estimator's augmentation). Default: all n_x. Used by the terminal cost.
 
     Raises
     ------
@@ -158,6 +177,17 @@ def build_condensed_qp(
     Ay = wy[:, None] * pred.Psi * su[None, :]  # (p*ny, m*nu)
     Adu = wdu[:, None] * Dm * su[None, :]
     Hu = Ay.T @ Ay + Adu.T @ Adu + np.diag(su * wu2 * su)
+    G_x = Ay.T @ (wy[:, None] * pred.Phi)
+    G_R = -Ay.T * wy[None, :]
+    terminal = None
+    if pb.terminal_weight > 0.0:
+        terminal = _terminal_maps(pb, A, B, C, n_x if n_model is None else n_model, pred, su)
+        Jz, Jx, Jr, W = terminal
+        JzW = Jz.T @ W
+        Hu = Hu + JzW @ Jz
+        G_x = G_x + JzW @ Jx
+        G_R = G_R.copy()
+        G_R[:, (p - 1) * ny :] += JzW @ Jr
     Hu = 0.5 * (Hu + Hu.T)
     try:
         np.linalg.cholesky(Hu)
@@ -166,8 +196,6 @@ def build_condensed_qp(
             "move_weights: the QP Hessian is not positive definite; "
             "give positive move weights or input weights"
         ) from exc
-    G_x = Ay.T @ (wy[:, None] * pred.Phi)
-    G_R = -Ay.T * wy[None, :]
     G_u = -Adu.T @ (wdu[:, None] * E)
     g0u = -su * wu2 * np.tile(pb.input_target, m)
     G_r = G_R @ np.tile(np.eye(ny), (p, 1))
@@ -287,4 +315,41 @@ def build_condensed_qp(
         scale_z=frozen(su),
         n_slack=n_slack,
         problem=pb,
+        terminal=None if terminal is None else tuple(frozen(a) for a in terminal),  # type: ignore[arg-type]
     )
+
+
+def _terminal_maps(
+    pb: MPCProblem,
+    A: FloatArray,
+    B: FloatArray,
+    C: FloatArray,
+    n_model: int,
+    pred: PredictionMatrices,
+    su: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """``(J_z, J_x, J_r, W)`` of the terminal cost (see :attr:`CondensedQP.terminal`)."""
+    p, m, nu = pb.p, pb.m, pb.nu
+    n_x = A.shape[0]
+    n = n_model
+    tc = terminal_cost(
+        A, B, C, n, pb.output_weights, pb.move_weights, pb.input_scale, pb.output_scale
+    )
+    # state at k+p: A^p x + sum_j A^(p-1-j) B u(k+j), the inputs blocked
+    Ap = np.linalg.matrix_power(A, p)
+    F = np.zeros((n_x, p * nu))
+    Ak = np.eye(n_x)
+    for j in range(p - 1, -1, -1):
+        F[:, j * nu : (j + 1) * nu] = Ak @ B
+        Ak = A @ Ak
+    FU = F @ pred.blocking  # (n_x, m*nu), physical inputs
+    n_d = n_x - n
+    Jz = np.zeros((n + nu, m * nu))
+    Jz[:n] = FU[:n] * su[None, :]
+    Jz[n:, (m - 1) * nu :] = np.eye(nu)  # the held input, scaled
+    Jx = np.zeros((n + nu, n_x))
+    Jx[:n] = Ap[:n]
+    Jx[:n, n:] -= tc.target_x[:, :n_d]
+    Jx[n:, n:] = -tc.target_u[:, :n_d] / pb.input_scale[:, None]
+    Jr = np.vstack([-tc.target_x[:, n_d:], -tc.target_u[:, n_d:] / pb.input_scale[:, None]])
+    return Jz, Jx, Jr, pb.terminal_weight * tc.P_tail

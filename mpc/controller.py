@@ -110,6 +110,10 @@ class LinearMPC:
         Scale factors (nu,), (ny,), V. Default 1.
     soft_weight : float, optional
         Slack penalty of the soft output bounds (scaled units).
+    terminal_weight : float, optional
+        Factor on the infinite-horizon tail of the cost added at step p
+        (:mod:`mpc.terminal`, docs/controller.md "Terminal cost"); default 0, the paper's
+        cost (35), which stops at p.
     estimator : Estimator, optional
         State estimator (see :class:`mpc.estimator.Estimator`). Default
         ``KalmanEstimator(model, input_scale=..., output_scale=...)`` with this
@@ -148,6 +152,7 @@ class LinearMPC:
         input_scale: ArrayLike | None = None,
         output_scale: ArrayLike | None = None,
         soft_weight: float = defaults.SOFT_WEIGHT,
+        terminal_weight: float = 0.0,
         estimator: Estimator | None = None,
         solver: QPSolver | None = None,
         measurement_limit: ArrayLike | None = None,
@@ -173,6 +178,7 @@ class LinearMPC:
             input_scale=input_scale,  # type: ignore[arg-type]
             output_scale=output_scale,  # type: ignore[arg-type]
             soft_weight=soft_weight,
+            terminal_weight=terminal_weight,
         )
         pb = self.problem
         if estimator is None:
@@ -187,7 +193,11 @@ class LinearMPC:
         self.measurement_limit = frozen(np.array(limit))
         self.Ts = Ts
         self.qp_data: CondensedQP = build_condensed_qp(
-            pb, self.estimator.A, self.estimator.B, self.estimator.C
+            pb,
+            self.estimator.A,
+            self.estimator.B,
+            self.estimator.C,
+            getattr(self.estimator, "n_model_states", None),
         )
         if solver is None:
             solver = ProxQPSolver()

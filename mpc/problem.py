@@ -63,6 +63,9 @@ class MPCProblem:
         Output scale factors, V, > 0. Default 1.
     soft_weight : float
         Penalty on the slack of the soft output bounds, > 0 (scaled units).
+    terminal_weight : float
+        Factor on the infinite-horizon tail of cost (35) added at step p
+        (:mod:`mpc.terminal`), >= 0. Default 0: the paper's cost, which stops at p.
 
     Raises
     ------
@@ -89,6 +92,7 @@ class MPCProblem:
     input_scale: FloatArray = None  # type: ignore[assignment]
     output_scale: FloatArray = None  # type: ignore[assignment]
     soft_weight: float = defaults.SOFT_WEIGHT
+    terminal_weight: float = 0.0
 
     def __post_init__(self) -> None:
         nu = as_positive_int("nu", self.nu)
@@ -123,6 +127,11 @@ class MPCProblem:
         set_(self, "input_scale", vec("input_scale", 1.0, nu, positive=True))
         set_(self, "output_scale", vec("output_scale", 1.0, ny, positive=True))
         set_(self, "soft_weight", as_positive_float("soft_weight", self.soft_weight))
+        tw = self.terminal_weight
+        finite = isinstance(tw, (int, float)) and not isinstance(tw, bool) and np.isfinite(tw)
+        if not finite or tw < 0.0:
+            raise MPCError(f"terminal_weight: expected a finite number >= 0, got {tw!r}")
+        set_(self, "terminal_weight", float(tw))
         for lo, hi in (("u_min", "u_max"), ("du_min", "du_max"), ("y_min", "y_max")):
             a, b = getattr(self, lo), getattr(self, hi)
             if np.any(a > b):
