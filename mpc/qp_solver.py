@@ -69,8 +69,10 @@ class QPResult:
     iterations : int
         Solver iterations over all the sub-problems of this solve.
     method : str
-        ``"box"`` (no rows), ``"relaxed"``, ``"active set"`` (the previous step's active set
-        was optimal again, checked by one KKT solve), ``"working set"`` or ``"full"``.
+        ``"box"`` (no rows: the unconstrained optimum ``-H^-1 g`` when it meets the box,
+        exactly and with 0 iterations, else ProxSuite's box QP), ``"relaxed"``,
+        ``"active set"`` (the previous step's active set was optimal again, checked by one
+        KKT solve), ``"working set"`` or ``"full"``.
     rows : int
         General rows in the last sub-problem solved (0 for the box and relaxed QPs).
     """
@@ -165,6 +167,7 @@ class _ProxQPMPC:
         self._HU, self._lbU, self._ubU = HU, lbU, ubU
         self._eyeU = np.eye(nU)
         self._HUinv = np.linalg.inv(HU)  # H is constant and positive definite (checked)
+        self._x0 = np.zeros(nU)  # the unconstrained optimum of the box-only step
         self._zb = np.zeros(nU)  # box duals of the box-only QP, shifted (its dual warm start)
         self._ws = solver.working_set and n_rows > 0
         if n_rows == 0:
@@ -243,6 +246,18 @@ class _ProxQPMPC:
         optimum on random QPs; with ``warm_mu_in`` a bound that stays active stays exactly
         active, first-move error 1e-9 instead of up to 7e-7 of the range)."""
         box = self._box
+        # The unconstrained optimum -H^-1 g, if it meets the box, is the optimum (convex QP),
+        # exactly: no iterations, and no solver tolerance (through cond(H) = 2.6e4 of the
+        # default tuning, eps_abs 1e-13 left 1.1e-9 V in u).
+        x0 = self._x0
+        np.dot(self._HUinv, g, out=x0)
+        x0 *= -1.0
+        if (x0 >= self._lbU).all() and (x0 <= self._ubU).all():
+            box.x[:] = x0
+            box.z[:] = 0.0
+            box.iterations, box.status = 0, "PROXQP_SOLVED"
+            self._zb[:] = 0.0
+            return True
         ok = box.solve(g, x_warm)
         nu, zb, z = self._nu, self._zb, box.z
         if ok:
