@@ -120,6 +120,7 @@ def _controller(config: dict[str, Any], pred_rig: RigSpec) -> tuple[Any, Any]:
         m=ctrl["m"],
         output_weights=ctrl["output_weights"],
         move_weights=ctrl["move_weights"],
+        **({} if ctrl["tuning"] is None else {"tuning": ctrl["tuning"]}),
     )
     return model, controller
 

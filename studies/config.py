@@ -20,7 +20,8 @@ study (:mod:`studies.mismatch`). Keys and defaults (:data:`DEFAULT_CONFIG`):
   ``value_predictor = value_truth * (1 + error)``, names in :data:`PARAMETER_ERRORS`.
 * ``controller``: ``kind`` (``"mpc"`` or ``"pi"``), ``Ts`` (s), ``p``, ``m``,
   ``output_weights`` and ``move_weights`` (None: the controller's defaults; a number is
-  every entry's weight).
+  every entry's weight), ``tuning`` (the MPC's, a name of ``studies.controllers.TUNINGS``:
+  ``"balanced"`` or ``"robust"``; None: ``make_mpc``'s default, docs/controller.md).
 * ``manoeuvre``: ``set_point_deg``, ``duration`` (s, a whole number of samples),
   ``move_time`` (s; 0 is a set-point step, > 0 a quintic reference from 0 to the set point
   over that time, previewed by the MPC), ``noise_std`` ([v_theta, v_oc] white measurement
@@ -40,7 +41,8 @@ is ``0.0``), weights as lists of floats. Two configurations describe the same ru
 when their normal forms are equal; :func:`config_id` hashes the normal form, and a case's
 identity in a study is that hash. Keys a run does not use still count (``fem_elements`` of
 a reduced-plant case, ``p`` of a PI case). Keys added after case ids were first published
-(:data:`ID_NEUTRAL_DEFAULTS`: the ``loop`` table and ``predictor.film_mechanics``) are
+(:data:`ID_NEUTRAL_DEFAULTS`: the ``loop`` table, ``predictor.film_mechanics`` and
+``controller.tuning``) are
 left out of the hash while they hold their default, so every configuration that could be
 written before them keeps its id; a configuration that sets one hashes it.
 
@@ -117,6 +119,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
         "m": 5,
         "output_weights": None,
         "move_weights": None,
+        "tuning": None,
     },
     "manoeuvre": {
         "set_point_deg": 57.0,
@@ -140,6 +143,7 @@ DEFAULT_CONFIG: dict[str, Any] = {
 #: when it equals its default (``loop``).
 ID_NEUTRAL_DEFAULTS: dict[str, Any] = {
     "predictor.film_mechanics": False,
+    "controller.tuning": None,
     "loop": copy.deepcopy(DEFAULT_CONFIG["loop"]),
 }
 #: The most bits a configured ADC may have (one source: studies.loop.MAX_BITS).
@@ -170,6 +174,14 @@ def _choice(key: str, value: Any, choices: tuple[str, ...]) -> str:
     if not isinstance(value, str) or value not in choices:
         raise InputError(f"{key}: must be one of {list(choices)}, got {value!r}")
     return value
+
+
+def _tuning_name(value: Any) -> str | None:
+    if value is None:
+        return None
+    from studies.controllers import TUNINGS  # the one list of tunings (imports mpc)
+
+    return _choice("controller.tuning", value, tuple(TUNINGS))
 
 
 def _table(key: str, value: Any) -> Mapping[str, Any]:
@@ -394,6 +406,7 @@ def normalise_config(config: Mapping[str, Any] | None = None, *, check_memory: b
         "m": m,
         "output_weights": _weights("controller.output_weights", ctrl["output_weights"]),
         "move_weights": _weights("controller.move_weights", ctrl["move_weights"]),
+        "tuning": _tuning_name(ctrl["tuning"]),
     }
     if out["controller"]["output_weights"] == [0.0, 0.0]:
         raise InputError("controller.output_weights: at least one must be > 0, got [0, 0]")

@@ -13,33 +13,85 @@ rule (docs/modeling.md G5, G6, G8; ``docs/controller.md``, "Settings derived fro
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from fem_plant.errors import InputTypeError
+from fem_plant.errors import InputError, InputTypeError
 from fem_plant.rig import RigSpec
 from mpc import KalmanEstimator, LinearMPC, PIController
 from mpc.defaults import HORIZON_M, HORIZON_P
 
-__all__ = ["make_mpc", "make_pi"]
+__all__ = ["DEFAULT_TUNING", "TUNINGS", "MPCTuning", "make_mpc", "make_pi"]
 
-#: Move-suppression weights on scaled moves (v_m, v_p), G6: by the robust-decay criterion
-#: (docs/controller.md, "Defaults that hold under plant mismatch"), like the noise levels below.
-MOVE_WEIGHTS = (0.3, 0.55)
-#: The v_oc scale as a fraction of the sensor's peak reading in the predictor's response to
-#: a full motor-voltage step from rest (0.0777 V on the paper's rig, so 0.0284 V): with unit
-#: output weights (the paper's W_y) this is the vibration weight the criterion chose.
-V_OC_SCALE_FRACTION = 0.365
-#: Encoder measurement noise std, rad of hub angle (times k_theta in V): 0.25 mrad.
-ENCODER_NOISE_RAD = 2.5e-4
-#: Sensor measurement noise std, fraction of the v_oc scale (1 %).
-SENSOR_NOISE_FRACTION = 0.01
-#: White noise on the inputs (process noise through B), fraction of each amplifier span.
-INPUT_NOISE_FRACTION = 0.045
-#: Noise driving the v_m input integrator, fraction of the motor amplifier span per sample
-#: (0.5 %, 0.5 V on the paper's rig).
-INPUT_DISTURBANCE_FRACTION = 0.005
+
+@dataclass(frozen=True)
+class MPCTuning:
+    """The MPC's design knobs, each dimensionless or relative to a rig quantity.
+
+    Attributes
+    ----------
+    move_weights : tuple of float
+        W_du on scaled moves (v_m, v_p) (G6).
+    terminal_weight : float
+        Factor on the infinite-horizon tail of cost (35) at step p (:mod:`mpc.terminal`).
+    v_oc_scale_fraction : float
+        The v_oc scale as a fraction of the sensor's peak reading in the predictor's
+        response to a full motor-voltage step from rest (0.0777 V on the paper's rig): with
+        unit output weights (the paper's W_y) this is the vibration weight.
+    encoder_noise_rad : float
+        Encoder measurement noise std of the filter, rad of hub angle (times k_theta in V).
+    sensor_noise_fraction : float
+        Sensor measurement noise std, fraction of the v_oc scale.
+    input_noise_fraction : float
+        White noise on the inputs (process noise through B), fraction of each amplifier span.
+    input_disturbance_fraction : float
+        Noise driving the v_m input integrator, fraction of the motor amplifier span per
+        sample.
+    """
+
+    move_weights: tuple[float, float]
+    terminal_weight: float
+    v_oc_scale_fraction: float
+    encoder_noise_rad: float
+    sensor_noise_fraction: float
+    input_noise_fraction: float
+    input_disturbance_fraction: float
+
+
+#: The two tunings, both by documented criteria (docs/controller.md, "Defaults that hold
+#: under plant mismatch"), the noise levels being design knobs of the filter, not sensor
+#: specifications:
+#:
+#: * ``"balanced"`` (the default): the largest ratio of the paper scenario's overshoot, peak
+#:   tip and residual tip to the previous defaults' (0.010 %, 66.0 mm, 0.259 mm), and of the
+#:   hub error over 3-5 s on the mismatch set to 1e-4 rad, minimised with the settling time
+#:   no longer than theirs (1.23 s): 0.97 (peak tip 63.9 mm binding, error 9.6e-5 rad);
+#: * ``"robust"``: the largest worst-case decay rate of the loop's slow poles over the
+#:   mismatch set (3.94 1/s against the balanced 1.81), no terminal cost; overshoots 0.62 %.
+TUNINGS: dict[str, MPCTuning] = {
+    "balanced": MPCTuning(
+        move_weights=(0.48, 0.24),
+        terminal_weight=0.058,
+        v_oc_scale_fraction=0.39,
+        encoder_noise_rad=2.9e-4,
+        sensor_noise_fraction=0.019,
+        input_noise_fraction=0.029,
+        input_disturbance_fraction=0.0096,
+    ),
+    "robust": MPCTuning(
+        move_weights=(0.3, 0.55),
+        terminal_weight=0.0,
+        v_oc_scale_fraction=0.365,
+        encoder_noise_rad=2.5e-4,
+        sensor_noise_fraction=0.01,
+        input_noise_fraction=0.045,
+        input_disturbance_fraction=0.005,
+    ),
+}
+#: The tuning :func:`make_mpc` uses unless told otherwise.
+DEFAULT_TUNING = "balanced"
 #: Disturbance model of the filter: one integrator, on v_m (a torque or amplifier offset),
 #: none on v_oc. An output integrator on v_oc explains the predictor's error on the first
 #: mode away as a "disturbance": the filter's modal estimate then stays as slow as the
@@ -67,7 +119,17 @@ def _peak_sensor_reading(model: Any, rig: RigSpec, duration: float = 2.0) -> flo
     return peak
 
 
-def _mpc_settings(rig: RigSpec, model: Any) -> dict[str, Any]:
+def _tuning(tuning: object) -> MPCTuning:
+    if isinstance(tuning, MPCTuning):
+        return tuning
+    if not isinstance(tuning, str) or tuning not in TUNINGS:
+        raise InputError(
+            f"tuning: expected one of {sorted(TUNINGS)} or an MPCTuning, got {tuning!r}"
+        )
+    return TUNINGS[tuning]
+
+
+def _mpc_settings(rig: RigSpec, model: Any, tuning: MPCTuning) -> dict[str, Any]:
     """The rig-derived keyword arguments of :class:`mpc.LinearMPC` and its estimator.
 
     Returns a dict with ``u_min``, ``u_max``, ``input_scale``, ``output_scale`` (V) and
@@ -76,7 +138,7 @@ def _mpc_settings(rig: RigSpec, model: Any) -> dict[str, Any]:
     amp = rig.amplifier
     span = amp.upper - amp.lower
     k_theta = rig.hub.encoder_gain
-    v_oc_scale = V_OC_SCALE_FRACTION * _peak_sensor_reading(model, rig)
+    v_oc_scale = tuning.v_oc_scale_fraction * _peak_sensor_reading(model, rig)
     output_scale = np.array([k_theta * 1.0, v_oc_scale])  # one radian on the encoder (G8)
     return {
         "u_min": amp.lower,
@@ -85,10 +147,10 @@ def _mpc_settings(rig: RigSpec, model: Any) -> dict[str, Any]:
         "output_scale": output_scale,
         "estimator_options": {
             "measurement_noise_std": np.array(
-                [k_theta * ENCODER_NOISE_RAD, SENSOR_NOISE_FRACTION * v_oc_scale]
+                [k_theta * tuning.encoder_noise_rad, tuning.sensor_noise_fraction * v_oc_scale]
             ),
-            "input_noise_std": INPUT_NOISE_FRACTION * span,
-            "input_disturbance_noise_std": INPUT_DISTURBANCE_FRACTION * span,
+            "input_noise_std": tuning.input_noise_fraction * span,
+            "input_disturbance_noise_std": tuning.input_disturbance_fraction * span,
             **DISTURBANCES,
         },
     }
@@ -102,6 +164,7 @@ def make_mpc(
     m: int = HORIZON_M,
     output_weights: Any = None,
     move_weights: Any = None,
+    tuning: str | MPCTuning = DEFAULT_TUNING,
     **options: Any,
 ) -> LinearMPC:
     """The paper's MPC on ``model`` with every rig-derived setting from ``rig``.
@@ -116,7 +179,11 @@ def make_mpc(
     p, m : int
         Horizons, steps (the paper: 70, 5).
     output_weights, move_weights : array_like, optional
-        W_y (2,) and W_du (2,) on scaled variables (None: 1 and :data:`MOVE_WEIGHTS`).
+        W_y (2,) and W_du (2,) on scaled variables (None: 1 and the tuning's move weights).
+    tuning : str or MPCTuning
+        A name in :data:`TUNINGS` (default ``"balanced"``; ``"robust"`` for the largest
+        robust decay) or an :class:`MPCTuning`: the move weights, the terminal weight and
+        the filter's noise levels.
     **options
         Any other :class:`mpc.LinearMPC` argument (``du_min``, ``y_max``, ``solver``, ...);
         given ones override the derived ones (``estimator`` replaces the Kalman filter).
@@ -126,9 +193,10 @@ def make_mpc(
     LinearMPC
     """
     rig = _check_rig(rig)
-    derived = _mpc_settings(rig, model)
+    tune = _tuning(tuning)
+    derived = _mpc_settings(rig, model, tune)
     est_options = derived.pop("estimator_options")
-    kwargs: dict[str, Any] = {**derived, **options}
+    kwargs: dict[str, Any] = {**derived, "terminal_weight": tune.terminal_weight, **options}
     if "estimator" not in options:
         kwargs["estimator"] = KalmanEstimator(model, **est_options)
     return LinearMPC(
@@ -136,7 +204,7 @@ def make_mpc(
         p,
         m,
         output_weights=output_weights,
-        move_weights=MOVE_WEIGHTS if move_weights is None else move_weights,
+        move_weights=tune.move_weights if move_weights is None else move_weights,
         **kwargs,
     )
 

@@ -49,11 +49,15 @@ def _spec(name: str, **extra):
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A 3 x 2 grid on the reduced truth (found by running it: with the MPC defaults of
-    issue 13 the loop diverges only with the sensor coefficient -90 % and k_u +900 %
-    together), in which one case fails: its
-    plant raises (injected), which the runner records through run_case_safely."""
-    spec = _spec("table", grid={SENSOR: [-0.9, 0.0, 1.0], KU: [9.0, 0.0]})
+    """A 3 x 2 grid on the reduced truth (found by running it: with the MPC's ``robust``
+    tuning the loop diverges only with the sensor coefficient -90 % and k_u +900 %
+    together; the default ``balanced`` tuning holds that case), in which one case fails:
+    its plant raises (injected), which the runner records through run_case_safely."""
+    spec = _spec(
+        "table",
+        controller={"tuning": "robust"},
+        grid={SENSOR: [-0.9, 0.0, 1.0], KU: [9.0, 0.0]},
+    )
     out = run_folder(spec, tmp_path_factory.mktemp("table") / spec.name)
     case = next(c for c in spec.cases() if c.variation == {SENSOR: 1.0, KU: 9.0})
 

@@ -55,6 +55,10 @@ SECTIONS = (
 )
 
 
+#: The MPC tuning whose loop diverges in the sensor/k_u grid (docs/controller.md).
+ROBUST = {"tuning": "robust"}
+
+
 def _spec(name: str, **extra: Any) -> StudySpec:
     data = {"name": name, "plant": "reduced", "manoeuvre": {"duration": 1.5}, **extra}
     return study_from_dict(data)
@@ -109,14 +113,16 @@ def _no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
 def real_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A 3 x 2 grid of sensor-coefficient and k_u errors on the reduced truth.
 
-    Found by running it: the 1-mode MPC (the defaults of issue 13) diverges on the reduced
+    Found by running it: the 1-mode MPC with its ``robust`` tuning diverges on the reduced
     truth when the sensor coefficient is underestimated by 90 % and k_u overestimated
     tenfold together (neither alone), so the study has ok cases and an unstable one off
-    the one-parameter slices. The report is written with the simulator disabled.
+    the one-parameter slices (the default ``balanced`` tuning holds all six). The report
+    is written with the simulator disabled.
     """
     spec = _spec(
         "real_grid",
         description="Sensor coefficient and k_u errors on the reduced truth (test).",
+        controller=ROBUST,
         grid={SENSOR: [-0.9, 0.0, 1.0], KU: [0.0, 9.0]},
     )
     out = run_folder(spec, tmp_path_factory.mktemp("real") / spec.name)
@@ -509,10 +515,10 @@ def test_a_study_of_before_the_saved_trajectories(real_study, tmp_path):
     """Resuming with results of the earlier layout: the report reads them as they are (no
     trajectories: the summary runs are missing, and it says how to regenerate them)."""
     out = tmp_path / "old"
-    spec = _spec("old", grid={SENSOR: [-0.9, 0.0, 1.0], KU: [0.0, 9.0]})
+    spec = _spec("old", controller=ROBUST, grid={SENSOR: [-0.9, 0.0, 1.0], KU: [0.0, 9.0]})
     run_folder(spec, out, old_format=True)
     text = write_report(out, recording=True).read_text()
-    # (with the MPC defaults of issue 13 the best case is not the nominal one here)
+    # (with the robust tuning the best case is not the nominal one here)
     for role in ("best", "nominal", "worst"):
         assert f"no trajectory was saved with the {role} case" in text
     assert not (out / "summary.rrd").exists()

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from fem_plant.rig import RigSpec
-from mpc import MPCError, ProxQPSolver
+from mpc import MPCError
 from mpc.analysis import (
     LinearController,
     close_loop,
@@ -49,11 +49,13 @@ def paper():
 def test_state_space_law_equals_step(paper, bounds) -> None:
     """A small move (2 % of the 57 deg set point, no bound active): 400 steps of
     LinearMPC.step on the 4-mode process and the state-space law fed the same
-    measurements give the same u to 1e-9 V. The solver runs at eps_abs = 1e-13 so that
-    the comparison checks the law, not ProxSuite's tolerance (at 1e-9: 2e-8 V)."""
+    measurements give the same u to 1e-9 V (measured 3e-11). No bound is active, so each
+    step's box QP is solved by the exact unconstrained optimum (mpc.qp_solver), with the
+    default solver settings: ProxSuite's iterations at eps_abs = 1e-13 had left 1.1e-9 V
+    through the default tuning's cond(H) = 2.6e4."""
     rig, pred = paper
     kw = {} if bounds == "paper" else {"u_min": (-np.inf, -np.inf), "u_max": (np.inf, np.inf)}
-    mpc = make_mpc(rig, pred, solver=ProxQPSolver.with_settings(eps_abs=1e-13), **kw)
+    mpc = make_mpc(rig, pred, **kw)
     K = linear_controller(mpc)
     plant = LinearPlant(AssumedModesModel(rig, 4))
     r = np.array([rig.hub.encoder_gain * 0.02 * 0.9948, 0.0])
@@ -160,7 +162,7 @@ def test_boundary_matches_the_fem_study() -> None:
     with (STUDY / "cases.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 45
-    assert sum(row["status"] == "unstable" for row in rows) == 9
+    assert sum(row["status"] == "unstable" for row in rows) == 8
     for row in rows:
         errors = {
             name: float(row[f"predictor.errors.{name}"])
@@ -170,13 +172,22 @@ def test_boundary_matches_the_fem_study() -> None:
         assert (cl.spectral_radius > 1.0) == (row["status"] == "unstable"), (errors, row["status"])
 
 
-def test_design_criterion_of_the_defaults() -> None:
+def test_design_criterion_of_the_tunings() -> None:
     """The robust-decay criterion of docs/controller.md over the issue's uncertainty set
-    (4-mode process, EI -30 .. +30 %, J_h -30 .. +50 %): the shipped defaults keep every
+    (4-mode process, EI -30 .. +30 %, J_h -30 .. +50 %): the ``robust`` tuning keeps every
     pole below 30 rad/s decaying at >= 3.9 1/s (measured 3.94) and the higher modes at
-    >= 1.4 1/s (1.49); the previous defaults had 0.021 1/s (EI -30 %: the 1.5 Hz ring)."""
+    >= 1.4 1/s (1.49); the ``balanced`` default, chosen by the paper scenario's numbers and
+    the time-domain table instead, at 1.81 and 1.31 1/s (asserted > 1.6 and > 1.2: a
+    tuning whose loop decays slower than that is not the documented one); the previous
+    defaults had 0.021 1/s (EI -30 %: the 1.5 Hz ring)."""
     rig = RigSpec.paper()
-    low, high = worst_case_decay(plant_error_loops(rig))
+
+    def tuned(name: str):
+        return lambda r, model: make_mpc(r, model, tuning=name)
+
+    low, high = worst_case_decay(plant_error_loops(rig, controller=tuned("robust")))
     assert low > 3.9 and high > 1.4
+    low, high = worst_case_decay(plant_error_loops(rig))
+    assert 1.6 < low < 3.0 and high > 1.2
     low, _ = worst_case_decay(plant_error_loops(rig, controller=previous_defaults_mpc))
     assert low < 0.05

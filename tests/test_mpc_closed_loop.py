@@ -16,6 +16,7 @@ from fem_plant.rig import RigSpec
 from mpc import FullStateEstimator, KalmanEstimator, LinearMPC
 from reduced_model import AssumedModesModel, LinearPlant
 from studies.controllers import make_mpc, make_pi
+from studies.linear_analysis import previous_defaults_mpc
 
 TS = 0.01
 THETA_REF = 0.9948  # rad, 57 deg (G8)
@@ -70,23 +71,40 @@ def scenario(rig: RigSpec, predictor) -> tuple[dict, dict]:
 
 
 def test_mpc_reaches_57_degrees(scenario) -> None:
-    """Measured: rise 0.79 s, 2 % settling 1.21 s, overshoot 0.62 %, error 3.7e-9 rad at 5-6 s."""
+    """Measured: rise 0.80 s, 2 % settling 1.23 s, overshoot 0.0018 %, error 4e-7 rad at
+    5-6 s."""
     mpc, _ = scenario
     assert mpc["final_error"] < 1e-6
     assert mpc["settle"] < 1.4
-    assert mpc["overshoot"] < 0.008
+    assert mpc["overshoot"] < 1e-4
     assert 0.6 < mpc["rise"] < 1.0
     assert np.all(np.abs(mpc["u"]) <= [50.0, 200.0])  # G8, hard
 
 
+def test_paper_scenario_not_worse_than_the_previous_defaults(rig: RigSpec, scenario) -> None:
+    """Issue 13, section 2: the default (``balanced``) tuning's settling, overshoot, peak
+    tip and residual tip (t >= 2 s) on the paper scenario, each no worse than with the
+    defaults before issue 13, run here (``previous_defaults_mpc``, built without
+    studies.controllers). Measured 1.23 vs 1.23 s, 0.0018 vs 0.010 %, 63.9 vs 66.0 mm,
+    0.224 vs 0.259 mm; the ``robust`` tuning overshoots 0.62 % and fails this."""
+    mpc, _ = scenario
+    plant = LinearPlant(AssumedModesModel(rig, n_modes=4))
+    predictor = AssumedModesModel(rig, n_modes=1).discretize(TS)
+    before = _run(previous_defaults_mpc(rig, predictor), plant, 6.0)
+    for key in ("settle", "overshoot", "peak_tip", "residual_tip"):
+        assert mpc[key] <= before[key], key
+    robust = _run(make_mpc(rig, predictor, tuning="robust"), plant, 6.0)
+    assert robust["overshoot"] > before["overshoot"]  # the trade the default avoids
+
+
 def test_overshoot_comes_with_saturation(rig: RigSpec, predictor) -> None:
-    """docs/controller.md, the paper scenario's overshoot: it is not the linear law's. On a
-    move of 10 % of the 57 degrees no input reaches its bound and the hub overshoots by
-    less than 1e-6 of the move (measured 2.7e-9); the full move's 0.62 % (above) comes with
-    its saturated piezo phase. Fails if the weights or the filter alone made the loop
+    """docs/controller.md, the ``robust`` tuning's overshoot: it is not the linear law's. On
+    a move of 10 % of the 57 degrees no input reaches its bound and the hub overshoots by
+    less than 1e-6 of the move (measured 2.7e-9); the full move's 0.62 % comes with its
+    saturated piezo phase. Fails if the weights or the filter alone made the loop
     overshoot."""
     plant = LinearPlant(AssumedModesModel(rig, n_modes=4))
-    mpc = make_mpc(rig, predictor)
+    mpc = make_mpc(rig, predictor, tuning="robust")
     target = 0.1 * THETA_REF
     ref = np.array([rig.hub.encoder_gain * target, 0.0])
     plant.reset()
@@ -113,7 +131,7 @@ def test_pi_figures(scenario) -> None:
 
 def test_mpc_vibration_below_pi(scenario) -> None:
     """Measured peak tip 63.9 mm (MPC) vs 123.2 mm (PI), ratio 0.52; residual (t >= 2 s)
-    0.099 mm vs 11.4 mm, ratio 0.009."""
+    0.224 mm vs 11.4 mm, ratio 0.02."""
     mpc, pi = scenario
     assert mpc["peak_tip"] / pi["peak_tip"] < 0.6
     assert mpc["residual_tip"] / pi["residual_tip"] < 0.03
@@ -124,13 +142,15 @@ def test_mpc_vibration_below_pi(scenario) -> None:
     [("beam", "youngs_modulus", f) for f in (0.7, 0.8, 0.9, 1.1, 1.2, 1.3)]
     + [("hub", "inertia", f) for f in (0.7, 0.85, 1.25, 1.5)],
 )
-def test_robust_to_plant_mismatch(rig: RigSpec, predictor, record, field, factor) -> None:
+@pytest.mark.parametrize("tuning", ["balanced", "robust"])
+def test_robust_to_plant_mismatch(rig: RigSpec, predictor, record, field, factor, tuning) -> None:
     """Issue 13, section 2: the process's EI -30 .. +30 % or J_h -30 .. +50 % off the
-    nominal predictor's; the hub-angle error over 3-5 s stays below 1e-4 rad (measured at
-    most 6.0e-5, at EI -10 %; with the previous defaults 1.4e-2 at EI -30 %, a 1.5 Hz ring)."""
+    nominal predictor's; the hub-angle error over 3-5 s stays below 1e-4 rad. Measured at
+    most 9.6e-5 at EI -20 % (``balanced``, the default) and 6.0e-5 at EI -10 % (``robust``);
+    with the previous defaults 1.4e-2 at EI -30 %, a 1.5 Hz ring."""
     value = getattr(getattr(rig, record), field)
     plant = LinearPlant(AssumedModesModel(rig.replace(**{record: {field: value * factor}}), 4))
-    res = _run(make_mpc(rig, predictor), plant, 5.0)
+    res = _run(make_mpc(rig, predictor, tuning=tuning), plant, 5.0)
     assert res["error_3_5"] < 1e-4
 
 

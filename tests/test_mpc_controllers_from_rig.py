@@ -8,6 +8,7 @@ the rig.
 from __future__ import annotations
 
 import ast
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ import pytest
 from fem_plant.rig import RigSpec
 from mpc import KalmanEstimator
 from reduced_model import AssumedModesModel
-from studies.controllers import V_OC_SCALE_FRACTION, make_mpc
+from studies.controllers import DEFAULT_TUNING, TUNINGS, make_mpc
 
 MPC_DIR = Path(__file__).resolve().parents[1] / "mpc"
 
@@ -48,7 +49,7 @@ def test_mpc_settings_follow_the_rig(change) -> None:
     np.testing.assert_array_equal(pb.u_min, amp.lower)
     np.testing.assert_array_equal(pb.u_max, amp.upper)
     np.testing.assert_array_equal(pb.input_scale, amp.upper - amp.lower)
-    v_oc = V_OC_SCALE_FRACTION * _peak_v_oc(model, amp.motor_voltage_max)
+    v_oc = TUNINGS[DEFAULT_TUNING].v_oc_scale_fraction * _peak_v_oc(model, amp.motor_voltage_max)
     np.testing.assert_allclose(pb.output_scale, [rig.hub.encoder_gain, v_oc], rtol=1e-12)
     assert (pb.p, pb.m) == (70, 5)
     est = mpc.estimator
@@ -67,6 +68,14 @@ def test_options_override_and_errors() -> None:
     assert make_mpc(rig, model, estimator=est).estimator is est
     with pytest.raises(TypeError, match=r"^rig:"):
         make_mpc(rig.to_dict(), model)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^tuning: .*'fast'"):
+        make_mpc(rig, model, tuning="fast")
+    # a tuning given as an MPCTuning is used as it is; an explicit option still wins
+    custom = replace(TUNINGS["robust"], terminal_weight=0.5)
+    mpc = make_mpc(rig, model, tuning=custom)
+    assert mpc.problem.terminal_weight == 0.5
+    np.testing.assert_array_equal(mpc.problem.move_weights, custom.move_weights)
+    assert make_mpc(rig, model, terminal_weight=0.0).problem.terminal_weight == 0.0
 
 
 def test_mpc_package_knows_no_rig() -> None:

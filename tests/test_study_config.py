@@ -46,8 +46,10 @@ def test_defaults_keep_the_ids_of_earlier_configurations() -> None:
         config_id(normalise_config({"loop": {"v_theta_bits": 12}})),
         config_id(normalise_config({"loop": {"v_theta_range": [-5.0, 5.0]}})),
         config_id(normalise_config({"predictor": {"film_mechanics": True}})),
+        config_id(normalise_config({"controller": {"tuning": "robust"}})),
     }
-    assert DEFAULT_ID_BEFORE not in changed and len(changed) == 4
+    assert normal["controller"]["tuning"] is None
+    assert DEFAULT_ID_BEFORE not in changed and len(changed) == 5
 
 
 @pytest.mark.parametrize(
@@ -160,3 +162,19 @@ def test_predictor_film_mechanics_reaches_the_model() -> None:
     np.testing.assert_array_equal(nominal.predictor.M, bare.M)  # the paper's model
     assert not np.allclose(knowing.predictor.M, bare.M, rtol=1e-6)
     assert RigSpec.paper().replace(film_mechanics=True) == knowing.predictor_rig
+
+
+def test_controller_tuning_reaches_the_mpc() -> None:
+    """controller.tuning picks a tuning of studies.controllers.TUNINGS (None: make_mpc's
+    default): the built MPC has that tuning's move and terminal weights; a bad name is
+    rejected naming the key."""
+    from studies.controllers import DEFAULT_TUNING, TUNINGS
+
+    for name in (None, *TUNINGS):
+        mpc = build_run({"controller": {"tuning": name}}).controller
+        tune = TUNINGS[DEFAULT_TUNING if name is None else name]
+        np.testing.assert_array_equal(mpc.problem.move_weights, tune.move_weights)
+        assert mpc.problem.terminal_weight == tune.terminal_weight
+    assert TUNINGS["robust"].terminal_weight != TUNINGS["balanced"].terminal_weight
+    with pytest.raises(InputError, match=r"^controller\.tuning"):
+        normalise_config({"controller": {"tuning": "fast"}})
