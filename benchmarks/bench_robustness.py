@@ -3,8 +3,9 @@
 The paper's MPC (1-mode nominal predictor, ``studies.controllers.make_mpc``) on the 4-mode
 process whose EI (through E) is -30 .. +30 % or whose J_h is -30 .. +50 % off the
 predictor's, the 57 degree move; a +2 V bias on v_m; the paper scenario. Prints, for the
-previous defaults (``studies.linear_analysis.previous_defaults_mpc``) and the current ones,
-the largest |theta - theta_ref| over 3-5 s, and PASS/FAIL against the targets: below
+previous defaults (``studies.linear_analysis.previous_defaults_mpc``), the ``robust``
+tuning and the default ``balanced`` one (``studies.controllers.TUNINGS``), the largest
+|theta - theta_ref| over 3-5 s, and PASS/FAIL of the default against the targets: below
 1e-4 rad everywhere, the bias removed, the paper scenario not worse. Run::
 
     python benchmarks/bench_robustness.py
@@ -65,19 +66,32 @@ def main() -> None:
         (f"J_h {j:+.0%}", rig.replace(hub={"inertia": J * (1 + j)}))
         for j in (-0.3, -0.15, 0.25, 0.5)
     ]
-    makers = {"previous": previous_defaults_mpc, "current": make_mpc}
+    makers = {
+        "previous": previous_defaults_mpc,
+        "robust": lambda r, p: make_mpc(r, p, tuning="robust"),
+        "current": make_mpc,  # the default tuning, balanced
+    }
     print("max |theta - theta_ref| over 3-5 s, rad (4-mode process, nominal 1-mode predictor)")
-    print("| plant | previous defaults | current defaults |")
-    print("|---|---|---|")
+    print("| plant | previous defaults | robust tuning | balanced tuning (default) |")
+    print("|---|---|---|---|")
     worst = {}
     for name, prig in [("nominal", rig), *plants]:
         row = [run(m(rig, pred), prig, 5.0)["err_3_5"] for m in makers.values()]
         worst[name] = row
-        print(f"| {name} | {row[0]:.2e} | {row[1]:.2e} |")
+        print(f"| {name} | " + " | ".join(f"{v:.2e}" for v in row) + " |")
     bias = {k: run(m(rig, pred), rig, 8.0, bias=2.0)["err_last_s"] for k, m in makers.items()}
     print(
-        f"| +2 V bias on v_m (error over 7-8 s) | {bias['previous']:.2e} | {bias['current']:.2e} |"
+        "| +2 V bias on v_m (error over 7-8 s) | "
+        + " | ".join(f"{v:.2e}" for v in bias.values())
+        + " |"
     )
+    print("\nbeyond the set (corners and wider errors; not a target), same metric:")
+    print("| plant | previous defaults | robust tuning | balanced tuning (default) |")
+    print("|---|---|---|---|")
+    for e, j in ((-0.3, 0.5), (0.3, 0.5), (-0.3, -0.3), (0.3, -0.3), (-0.4, 0.0), (0.4, 0.0)):
+        prig = rig.replace(beam={"youngs_modulus": E * (1 + e)}, hub={"inertia": J * (1 + j)})
+        row = [run(m(rig, pred), prig, 5.0)["err_3_5"] for m in makers.values()]
+        print(f"| EI {e:+.0%}, J_h {j:+.0%} | " + " | ".join(f"{v:.2e}" for v in row) + " |")
     paper = {k: run(m(rig, pred), rig, 6.0) for k, m in makers.items()}
     print("\npaper scenario (nominal process, 6 s; residual = max |tip| for t >= 2 s):")
     print("| defaults | settling (2 %) | overshoot | peak tip | residual tip |")
@@ -87,7 +101,7 @@ def main() -> None:
             f"| {k} | {m['settling_s']:.2f} s | {m['overshoot_pct']:.3f} % | "
             f"{m['peak_tip_mm']:.1f} mm | {m['residual_tip_mm']:.3f} mm |"
         )
-    cur = max(v[1] for v in worst.values())
+    cur = max(v[-1] for v in worst.values())
     p, c = paper["previous"], paper["current"]
     checks = [
         ("error over 3-5 s < 1e-4 rad on every plant", cur, cur < 1e-4),

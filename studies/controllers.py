@@ -65,20 +65,21 @@ class MPCTuning:
 #: specifications:
 #:
 #: * ``"balanced"`` (the default): the largest ratio of the paper scenario's overshoot, peak
-#:   tip and residual tip to the previous defaults' (0.010 %, 66.0 mm, 0.259 mm), and of the
-#:   hub error over 3-5 s on the mismatch set to 1e-4 rad, minimised with the settling time
-#:   no longer than theirs (1.23 s): 0.97 (peak tip 63.9 mm binding, error 9.6e-5 rad);
+#:   tip and residual tip to the previous defaults' (0.010 %, 66.0 mm, 0.259 mm), of the hub
+#:   error over 3-5 s on the mismatch set to 1e-4 rad and of 2.5 1/s to the nominal loop's
+#:   decay rate, minimised with the settling time no longer than theirs (1.23 s): 0.98
+#:   (hub error 9.4e-5 rad at EI -30 % binding);
 #: * ``"robust"``: the largest worst-case decay rate of the loop's slow poles over the
-#:   mismatch set (3.94 1/s against the balanced 1.81), no terminal cost; overshoots 0.62 %.
+#:   mismatch set (3.94 1/s against the balanced 2.45), no terminal cost; overshoots 0.62 %.
 TUNINGS: dict[str, MPCTuning] = {
     "balanced": MPCTuning(
-        move_weights=(0.48, 0.24),
-        terminal_weight=0.058,
-        v_oc_scale_fraction=0.39,
-        encoder_noise_rad=2.9e-4,
-        sensor_noise_fraction=0.019,
-        input_noise_fraction=0.029,
-        input_disturbance_fraction=0.0096,
+        move_weights=(0.63, 0.29),
+        terminal_weight=0.095,
+        v_oc_scale_fraction=0.43,
+        encoder_noise_rad=1.2e-4,
+        sensor_noise_fraction=0.01,
+        input_noise_fraction=0.027,
+        input_disturbance_fraction=0.009,
     ),
     "robust": MPCTuning(
         move_weights=(0.3, 0.55),

@@ -52,7 +52,7 @@ def test_state_space_law_equals_step(paper, bounds) -> None:
     measurements give the same u to 1e-9 V (measured 3e-11). No bound is active, so each
     step's box QP is solved by the exact unconstrained optimum (mpc.qp_solver), with the
     default solver settings: ProxSuite's iterations at eps_abs = 1e-13 had left 1.1e-9 V
-    through the default tuning's cond(H) = 2.6e4."""
+    through a tuning's cond(H) = 2.6e4 (the default's: 1.7e4)."""
     rig, pred = paper
     kw = {} if bounds == "paper" else {"u_min": (-np.inf, -np.inf), "u_max": (np.inf, np.inf)}
     mpc = make_mpc(rig, pred, **kw)
@@ -176,10 +176,10 @@ def test_design_criterion_of_the_tunings() -> None:
     """The robust-decay criterion of docs/controller.md over the issue's uncertainty set
     (4-mode process, EI -30 .. +30 %, J_h -30 .. +50 %): the ``robust`` tuning keeps every
     pole below 30 rad/s decaying at >= 3.9 1/s (measured 3.94) and the higher modes at
-    >= 1.4 1/s (1.49); the ``balanced`` default, chosen by the paper scenario's numbers and
-    the time-domain table instead, at 1.81 and 1.31 1/s (asserted > 1.6 and > 1.2: a
-    tuning whose loop decays slower than that is not the documented one); the previous
-    defaults had 0.021 1/s (EI -30 %: the 1.5 Hz ring)."""
+    >= 1.4 1/s (1.49); the ``balanced`` default, chosen by the paper scenario's numbers, the
+    time-domain table and a nominal decay of 2.5 1/s instead, at 2.45 and 1.03 1/s
+    (asserted > 2.2 and > 0.9: a tuning whose loop decays slower is not the documented
+    one); the previous defaults had 0.021 1/s (EI -30 %: the 1.5 Hz ring)."""
     rig = RigSpec.paper()
 
     def tuned(name: str):
@@ -188,6 +188,6 @@ def test_design_criterion_of_the_tunings() -> None:
     low, high = worst_case_decay(plant_error_loops(rig, controller=tuned("robust")))
     assert low > 3.9 and high > 1.4
     low, high = worst_case_decay(plant_error_loops(rig))
-    assert 1.6 < low < 3.0 and high > 1.2
+    assert 2.2 < low < 3.5 and high > 0.9
     low, _ = worst_case_decay(plant_error_loops(rig, controller=previous_defaults_mpc))
     assert low < 0.05

@@ -71,7 +71,7 @@ def scenario(rig: RigSpec, predictor) -> tuple[dict, dict]:
 
 
 def test_mpc_reaches_57_degrees(scenario) -> None:
-    """Measured: rise 0.80 s, 2 % settling 1.23 s, overshoot 0.0018 %, error 4e-7 rad at
+    """Measured: rise 0.81 s, 2 % settling 1.23 s, overshoot 8e-8 %, error 1.7e-7 rad at
     5-6 s."""
     mpc, _ = scenario
     assert mpc["final_error"] < 1e-6
@@ -85,8 +85,8 @@ def test_paper_scenario_not_worse_than_the_previous_defaults(rig: RigSpec, scena
     """Issue 13, section 2: the default (``balanced``) tuning's settling, overshoot, peak
     tip and residual tip (t >= 2 s) on the paper scenario, each no worse than with the
     defaults before issue 13, run here (``previous_defaults_mpc``, built without
-    studies.controllers). Measured 1.23 vs 1.23 s, 0.0018 vs 0.010 %, 63.9 vs 66.0 mm,
-    0.224 vs 0.259 mm; the ``robust`` tuning overshoots 0.62 % and fails this."""
+    studies.controllers). Measured 1.23 vs 1.23 s, 8e-8 vs 0.010 %, 64.7 vs 66.0 mm,
+    0.143 vs 0.259 mm; the ``robust`` tuning overshoots 0.62 % and fails this."""
     mpc, _ = scenario
     plant = LinearPlant(AssumedModesModel(rig, n_modes=4))
     predictor = AssumedModesModel(rig, n_modes=1).discretize(TS)
@@ -131,7 +131,7 @@ def test_pi_figures(scenario) -> None:
 
 def test_mpc_vibration_below_pi(scenario) -> None:
     """Measured peak tip 63.9 mm (MPC) vs 123.2 mm (PI), ratio 0.52; residual (t >= 2 s)
-    0.224 mm vs 11.4 mm, ratio 0.02."""
+    0.143 mm vs 11.4 mm, ratio 0.013."""
     mpc, pi = scenario
     assert mpc["peak_tip"] / pi["peak_tip"] < 0.6
     assert mpc["residual_tip"] / pi["residual_tip"] < 0.03
@@ -146,7 +146,7 @@ def test_mpc_vibration_below_pi(scenario) -> None:
 def test_robust_to_plant_mismatch(rig: RigSpec, predictor, record, field, factor, tuning) -> None:
     """Issue 13, section 2: the process's EI -30 .. +30 % or J_h -30 .. +50 % off the
     nominal predictor's; the hub-angle error over 3-5 s stays below 1e-4 rad. Measured at
-    most 9.6e-5 at EI -20 % (``balanced``, the default) and 6.0e-5 at EI -10 % (``robust``);
+    most 9.4e-5 at EI -30 % (``balanced``, the default) and 6.0e-5 at EI -10 % (``robust``);
     with the previous defaults 1.4e-2 at EI -30 %, a 1.5 Hz ring."""
     value = getattr(getattr(rig, record), field)
     plant = LinearPlant(AssumedModesModel(rig.replace(**{record: {field: value * factor}}), 4))

@@ -235,10 +235,10 @@ def test_corrected_predictor_on_the_fem_predicts_the_sensor_better(paper_rig):
     # The paper's MPC on the FEM truth with the 1-mode predictor, corrected or not, 5 s
     # each (about 0.5 s of wall time; benchmarks/bench_corrected_predictor.py prints the
     # full table). The corrected
-    # predictor's one-step prediction error of v_oc must be smaller (measured 0.11 vs
-    # 0.64 mV RMS with the default, balanced, tuning; 0.10 vs 0.42 mV with the robust one;
+    # predictor's one-step prediction error of v_oc must be smaller (measured 0.096 vs
+    # 0.59 mV RMS with the default, balanced, tuning; 0.10 vs 0.42 mV with the robust one;
     # 0.19 vs 0.37 mV with the defaults before issue 13). The residual vibration (RMS of
-    # the last second) is small either way (measured 0.22 vs 4.6 um; robust tuning 0.015
+    # the last second) is small either way (measured 0.18 vs 0.67 um; robust tuning 0.015
     # vs 0.012 um; 3.1 vs 7.3 um before), so only its bounds are asserted.
     pytest.importorskip("exudyn")
     from fem_plant.plant import FemPlant
@@ -261,7 +261,7 @@ def test_corrected_predictor_on_the_fem_predicts_the_sensor_better(paper_rig):
             positioning_metrics(run, set_point, amp)["residual_vibration_m"],
         )
     assert results[True][0] < 0.7 * results[False][0]
-    assert results[True][1] < 1e-6 and results[False][1] < 1e-5
+    assert results[True][1] < 1e-6 and results[False][1] < 2e-6
 
 
 def test_frequency_response_with_tip_mass_and_hub_radius(paper_rig):
