@@ -84,7 +84,7 @@ def main() -> None:
     print(f"\nMPC (p = 70, m = 5) on the FEM, 57 degree move, {args.duration:g} s")
     header = (
         f"{'predictor':>16} {'settle (s)':>10} {'overshoot %':>11} {'peak tip mm':>11} "
-        f"{'resid. mm':>9} {'v_oc pred RMS mV':>16} {'mean mV':>8} {'wall s':>6}"
+        f"{'resid. um':>9} {'v_oc pred RMS mV':>16} {'mean mV':>8} {'wall s':>6}"
     )
     print(header)
     for n in args.modes:
@@ -94,7 +94,7 @@ def main() -> None:
             print(
                 f"{label:>16} {r['settling_time_s']:>10.3f} {r['overshoot_percent']:>11.4f} "
                 f"{1e3 * r['peak_tip_deflection_m']:>11.2f} "
-                f"{1e3 * r['residual_vibration_m']:>9.4f} "
+                f"{1e6 * r['residual_vibration_m']:>9.3f} "
                 f"{1e3 * r['v_oc_pred_rms_V']:>16.4f} {1e3 * r['v_oc_pred_mean_V']:>8.4f} "
                 f"{r['wall_s']:>6.1f}"
             )

@@ -162,6 +162,7 @@ def closed_loop(truth: RigSpec, design: RigSpec, label: str, n_modes: int = 1,
         print(
             f"{label + ' ' + name:>44} {m['settling_time_s']:8.3f} {m['overshoot_percent']:9.4f} "
             f"{1e3 * m['peak_tip_deflection_m']:9.3f} {1e3 * m['residual_vibration_m']:10.5f} "
+            f"{1e3 * m['residual_oscillation_m']:10.5f} "
             f"{m['peak_v_p_V']:7.1f} {m['clip_count']:5d} {wall:6.1f}"
         )
 
@@ -170,7 +171,7 @@ def closed_loops(rig: RigSpec) -> None:
     nominal = rig.replace(film_mechanics=False)
     print("\n4. Positioning to 57 degrees on the FEM truth, 5 s (paper's MPC and PI)")
     print(f"{'truth / controller':>44} {'settle s':>8} {'overshoot':>9} {'peak tip':>9} "
-          f"{'resid. mm':>10} {'|v_p|max':>7} {'clip':>5} {'wall':>6}")
+          f"{'resid. mm':>10} {'osc. mm':>10} {'|v_p|max':>7} {'clip':>5} {'wall':>6}")
     closed_loop(nominal, nominal, "bare truth, nominal (paper job)")
     closed_loop(rig, nominal, "film truth, nominal")
     closed_loop(rig, rig, "film truth, knows films")
