@@ -154,15 +154,16 @@ def test_boundary_of_the_previous_defaults() -> None:
 def test_boundary_matches_the_fem_study() -> None:
     """The shipped EI/J_h study (docs/studies/ei_jh_grid, 45 FEM cases, run with the current
     defaults) against the linear loop of the same controller around the 8-mode truth: the
-    9 cases the FEM run marks unstable (the J_h +100 % row from EI -40 %, and EI +300 % with
-    J_h +50 %: actuator limit cycles) are exactly the linearly unstable ones (spectral
-    radius > 1), and every ok case is linearly stable. A wrong law, plant or criterion
-    would break the case-for-case agreement."""
+    6 cases the FEM run marks unstable (the J_h +100 % row from EI 0 % up: actuator limit
+    cycles; the linear boundary is at EI -2.7 %) are exactly the linearly unstable ones
+    (spectral radius > 1), and every ok case is linearly stable. A wrong law, plant or
+    criterion would break the case-for-case agreement. (With the robust tuning the same
+    agreement held for its 9 unstable cases.)"""
     truth = RigSpec.paper()
     with (STUDY / "cases.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 45
-    assert sum(row["status"] == "unstable" for row in rows) == 8
+    assert sum(row["status"] == "unstable" for row in rows) == 6
     for row in rows:
         errors = {
             name: float(row[f"predictor.errors.{name}"])
