@@ -247,8 +247,8 @@ class _ProxQPMPC:
         active, first-move error 1e-9 instead of up to 7e-7 of the range)."""
         box = self._box
         # The unconstrained optimum -H^-1 g, if it meets the box, is the optimum (convex QP),
-        # exactly: no iterations, and no solver tolerance (through cond(H) = 2.6e4 of the
-        # default tuning, eps_abs 1e-13 left 1.1e-9 V in u).
+        # exactly: no iterations, and no solver tolerance (through a cond(H) of 2.6e4,
+        # eps_abs 1e-13 had left 1.1e-9 V in u; docs/controller.md).
         x0 = self._x0
         np.dot(self._HUinv, g, out=x0)
         x0 *= -1.0

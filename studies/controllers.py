@@ -13,7 +13,9 @@ rule (docs/modeling.md G5, G6, G8; ``docs/controller.md``, "Settings derived fro
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -68,29 +70,31 @@ class MPCTuning:
 #:   tip and residual tip to the previous defaults' (0.010 %, 66.0 mm, 0.259 mm), of the hub
 #:   error over 3-5 s on the mismatch set to 1e-4 rad and of 2.5 1/s to the nominal loop's
 #:   decay rate, minimised with the settling time no longer than theirs (1.23 s): 0.98
-#:   (hub error 9.4e-5 rad at EI -30 % binding);
+#:   (the peak tip, 64.7 mm, binding; hub error 9.4e-5 rad at EI -30 %, decay 2.57 1/s);
 #: * ``"robust"``: the largest worst-case decay rate of the loop's slow poles over the
 #:   mismatch set (3.94 1/s against the balanced 2.45), no terminal cost; overshoots 0.62 %.
-TUNINGS: dict[str, MPCTuning] = {
-    "balanced": MPCTuning(
-        move_weights=(0.63, 0.29),
-        terminal_weight=0.095,
-        v_oc_scale_fraction=0.43,
-        encoder_noise_rad=1.2e-4,
-        sensor_noise_fraction=0.01,
-        input_noise_fraction=0.027,
-        input_disturbance_fraction=0.009,
-    ),
-    "robust": MPCTuning(
-        move_weights=(0.3, 0.55),
-        terminal_weight=0.0,
-        v_oc_scale_fraction=0.365,
-        encoder_noise_rad=2.5e-4,
-        sensor_noise_fraction=0.01,
-        input_noise_fraction=0.045,
-        input_disturbance_fraction=0.005,
-    ),
-}
+TUNINGS: Mapping[str, MPCTuning] = MappingProxyType(
+    {
+        "balanced": MPCTuning(
+            move_weights=(0.63, 0.29),
+            terminal_weight=0.095,
+            v_oc_scale_fraction=0.43,
+            encoder_noise_rad=1.2e-4,
+            sensor_noise_fraction=0.01,
+            input_noise_fraction=0.027,
+            input_disturbance_fraction=0.009,
+        ),
+        "robust": MPCTuning(
+            move_weights=(0.3, 0.55),
+            terminal_weight=0.0,
+            v_oc_scale_fraction=0.365,
+            encoder_noise_rad=2.5e-4,
+            sensor_noise_fraction=0.01,
+            input_noise_fraction=0.045,
+            input_disturbance_fraction=0.005,
+        ),
+    }
+)
 #: The tuning :func:`make_mpc` uses unless told otherwise.
 DEFAULT_TUNING = "balanced"
 #: Disturbance model of the filter: one integrator, on v_m (a torque or amplifier offset),
