@@ -20,11 +20,12 @@ three exact reductions before it gives ProxSuite the whole problem (``docs/contr
 2. **Working set of rows** (hard, slack 0). Otherwise a QP with the box and at most
    ``m nu`` of the rows: those active at the previous step (and the same constraints one
    sample later in the horizon), then the most violated ones, added until the solution
-   meets every row. A relaxation whose solution is feasible is the optimum, so this is
-   exact; at most ``m nu`` rows can be independent and active at once. It matters because
-   ProxSuite's cost per iteration grows with the number of rows (its line search
-   evaluates its merit function at every breakpoint), while one or two of the 70 output
-   rows bind. The multipliers of the previous step warm-start the duals.
+   meets every row; with no previous active set and no more than ``m nu`` rows in all
+   (rate bounds alone), all of them at once. A relaxation whose solution is feasible is
+   the optimum, so this is exact; at most ``m nu`` rows can be independent and active at
+   once. It matters because ProxSuite's cost per iteration grows with the number of rows
+   (its line search evaluates its merit function at every breakpoint), while one or two of
+   the 70 output rows bind. The multipliers of the previous step warm-start the duals.
 3. **Exact penalty, tested instead of solved.** The soft bounds' penalty
    ``soft_weight (eps^2 + eps)`` is exact: with the bounds met, ``eps = 0`` is optimal
    exactly when the output rows' multipliers sum to at most ``soft_weight / 2`` (the
@@ -310,7 +311,12 @@ class _ProxQPMPC:
                 self._lam[:] = 0.0
                 self._finish("relaxed", 0, iters)
                 return True, iters
-            W = bad[np.argsort(-viol[bad], kind="stable")[:K]]
+            if self._n_rows <= K:
+                # every row fits in the working set: the hard QP itself, in one solve (from
+                # rest with rate bounds, 18 ProxSuite iterations instead of 42 in 3 rounds)
+                W = np.arange(self._n_rows)
+            else:
+                W = bad[np.argsort(-viol[bad], kind="stable")[:K]]
             xw = box.x
         else:
             xw = xwU
