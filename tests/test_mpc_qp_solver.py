@@ -75,6 +75,22 @@ def test_paper_move_with_rows_is_optimal(paper, kw) -> None:
     assert "active set" in methods
 
 
+def test_first_rate_bounded_step_takes_all_rows_at_once(paper) -> None:
+    """From rest with rate bounds alone (10 rows, as many as the working set holds) the
+    first step, which has no previous active set, solves the hard QP with every row in one
+    ProxSuite call: 26 iterations in all with the relaxed QP's (measured; the rounds of the
+    most violated rows took 42 over three calls, up to 1.3 ms), and a KKT point of the full
+    QP (independent check)."""
+    rig, pred, ref = paper
+    mpc = make_mpc(rig, pred, du_min=(-5.0, -50.0), du_max=(5.0, 50.0))
+    plant = LinearPlant(AssumedModesModel(rig, 4))
+    (_, rec, g, lo, hi, z), *_ = _closed_loop(mpc, 1, plant, ref)
+    assert rec.qp_method == "working set" and rec.iterations <= 30, rec.iterations
+    q = mpc.qp_data
+    primal, dual = kkt_violation(q.H, g, q.l_box, q.u_box, q.G_in, lo, hi, z, tol=1e-7)
+    assert primal < 1e-6 and dual < 1e-6
+
+
 def test_single_row_fast_path_is_the_general_path(paper, monkeypatch) -> None:
     """The common active-set step (one soft row active, no input at a bound) takes a path
     with fewer numpy calls (``_polish_single``, for speed: issue 13's ProxSuite-to-quadprog
