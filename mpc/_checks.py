@@ -79,6 +79,16 @@ def as_positive_float(name: str, value: Any) -> float:
     return out
 
 
+def as_nonnegative_float(name: str, value: Any) -> float:
+    """Return ``value`` (an int or float, not a bool or a string) as a finite float >= 0."""
+    number = isinstance(value, int | float | np.integer | np.floating) and not isinstance(
+        value, bool
+    )
+    if not number or not np.isfinite(value) or value < 0.0:
+        raise MPCError(f"{name}: expected a finite number >= 0, got {value!r}")
+    return float(value)
+
+
 def frozen(arr: FloatArray) -> FloatArray:
     """Mark ``arr`` read-only and return it."""
     arr.setflags(write=False)

@@ -12,7 +12,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpc import defaults
-from mpc._checks import FloatArray, as_positive_float, as_positive_int, as_vector
+from mpc._checks import (
+    FloatArray,
+    as_nonnegative_float,
+    as_positive_float,
+    as_positive_int,
+    as_vector,
+)
 from mpc.errors import MPCError
 
 __all__ = ["MPCProblem"]
@@ -127,11 +133,7 @@ class MPCProblem:
         set_(self, "input_scale", vec("input_scale", 1.0, nu, positive=True))
         set_(self, "output_scale", vec("output_scale", 1.0, ny, positive=True))
         set_(self, "soft_weight", as_positive_float("soft_weight", self.soft_weight))
-        tw = self.terminal_weight
-        finite = isinstance(tw, (int, float)) and not isinstance(tw, bool) and np.isfinite(tw)
-        if not finite or tw < 0.0:
-            raise MPCError(f"terminal_weight: expected a finite number >= 0, got {tw!r}")
-        set_(self, "terminal_weight", float(tw))
+        set_(self, "terminal_weight", as_nonnegative_float("terminal_weight", self.terminal_weight))
         for lo, hi in (("u_min", "u_max"), ("du_min", "du_max"), ("y_min", "y_max")):
             a, b = getattr(self, lo), getattr(self, hi)
             if np.any(a > b):

@@ -95,6 +95,12 @@ def terminal_cost(
     """
     n_a, nu = B.shape
     ny = C.shape[0]
+    wdu = np.asarray(move_weights, dtype=float)
+    if np.any(wdu <= 0.0):
+        raise MPCError(
+            f"terminal_weight: needs positive move weights, got move_weights = {wdu.tolist()}"
+        )
+
     n = n_model
     Am, Amd, Bm = A[:n, :n], A[:n, n:], B[:n]
     Cm, Cd = C[:, :n], C[:, n:]
@@ -115,7 +121,6 @@ def terminal_cost(
     target = np.linalg.solve(S, rhs)
     su = np.asarray(input_scale, dtype=float)
     wy = np.asarray(output_weights, dtype=float) / np.asarray(output_scale, dtype=float)
-    wdu = np.asarray(move_weights, dtype=float)
     # deviation dynamics, scaled input and move
     BS = Bm * su[None, :]
     Ad = np.block([[Am, BS], [np.zeros((nu, n)), np.eye(nu)]])
@@ -124,10 +129,6 @@ def terminal_cost(
     Q = np.zeros((n + nu, n + nu))
     Q[:n, :n] = Cy.T @ Cy
     R = np.diag(wdu**2)
-    if np.any(wdu <= 0.0):
-        raise MPCError(
-            f"terminal_weight: needs positive move weights, got move_weights = {wdu.tolist()}"
-        )
     try:
         P = scipy.linalg.solve_discrete_are(Ad, Bd, Q, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
