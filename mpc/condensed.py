@@ -336,11 +336,12 @@ def _terminal_maps(
         A, B, C, n, pb.output_weights, pb.move_weights, pb.input_scale, pb.output_scale
     )
     # state at k+p: A^p x + sum_j A^(p-1-j) B u(k+j), the inputs blocked
+    Ap = np.linalg.matrix_power(A, p)
     F = np.zeros((n_x, p * nu))
-    Ap = np.eye(n_x)  # A^(p-1-j) in the loop, A^p after it
+    Ak = np.eye(n_x)
     for j in range(p - 1, -1, -1):
-        F[:, j * nu : (j + 1) * nu] = Ap @ B
-        Ap = A @ Ap
+        F[:, j * nu : (j + 1) * nu] = Ak @ B
+        Ak = A @ Ak
     FU = F @ pred.blocking  # (n_x, m*nu), physical inputs
     n_d = n_x - n
     Jz = np.zeros((n + nu, m * nu))
