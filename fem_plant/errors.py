@@ -1,8 +1,8 @@
-"""The project's exceptions: one small hierarchy for every package.
+"""The project's exceptions, as the FEM plant and the rig use them.
 
-Every error the project raises on purpose is a :class:`FlexlinkError`, so a user can catch
-them all, and it also subclasses the built-in it refines, so ``except ValueError`` keeps
-working::
+The hierarchy itself is :mod:`mpc.errors` (the root of the import graph: the controller
+package imports nothing of the truth's); this module re-exports it and adds the FEM's own
+:class:`PlantError`::
 
     FlexlinkError                       base of everything below
     ├── InputError (ValueError)         an invalid argument, configuration key or file
@@ -11,18 +11,11 @@ working::
     │   └── MPCError                    a controller, estimator or problem argument (mpc)
     └── RunError (RuntimeError)         a failure while running, after the input was accepted
         └── PlantError                  the FEM solver could not advance (fem_plant.plant)
-
-Input errors are raised before any work is done and their message starts with the name of
-the offending parameter (a dotted key for configuration files) and shows the bad value;
-the command line turns every :class:`InputError` into one ``error:`` line and exit status
-2. Run errors say where (time, sample, case) and why.
-
-The hierarchy lives in ``fem_plant`` because that package is the root of the import graph
-(it holds the rig every other package reads); this module imports nothing, so importing it
-from :mod:`mpc` brings no rig knowledge into the controller.
 """
 
 from __future__ import annotations
+
+from mpc.errors import FlexlinkError, InputError, InputTypeError, RunError
 
 __all__ = [
     "FlexlinkError",
@@ -31,25 +24,6 @@ __all__ = [
     "PlantError",
     "RunError",
 ]
-
-
-class FlexlinkError(Exception):
-    """Base class of every error flexlink-mpc raises on purpose."""
-
-
-class InputError(FlexlinkError, ValueError):
-    """An argument, a configuration key or a file's content is invalid.
-
-    The message starts with the parameter's name (or dotted key) and shows the bad value.
-    """
-
-
-class InputTypeError(InputError, TypeError):
-    """An argument or configuration value has the wrong type (also a :class:`TypeError`)."""
-
-
-class RunError(FlexlinkError, RuntimeError):
-    """A run failed after its input was accepted (solver divergence, lost cluster, ...)."""
 
 
 class PlantError(RunError):

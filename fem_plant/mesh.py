@@ -6,7 +6,7 @@ import numpy as np
 
 from fem_plant.errors import InputError
 from fem_plant.rig import RigSpec
-from fem_plant.section import segment_breakpoints
+from mpc.validation import check_integer
 
 __all__ = ["beam_breakpoints", "beam_mesh", "minimum_elements"]
 
@@ -15,7 +15,7 @@ def beam_breakpoints(rig: RigSpec) -> np.ndarray:
     """Positions that must be nodes: root, tip and the ends of the films the rig has, m.
 
     Positions are measured from the hub axis. They are also where the section may change
-    (:func:`fem_plant.section.segment_breakpoints`, docs/modeling.md I6), so every element
+    (:meth:`fem_plant.rig.RigSpec.segment_breakpoints`, docs/modeling.md I6), so every element
     lies in one segment and has one section.
 
     Returns
@@ -23,7 +23,7 @@ def beam_breakpoints(rig: RigSpec) -> np.ndarray:
     ndarray, shape (n_breakpoints,)
         Sorted, distinct positions (ends closer than 1e-9 * L are merged), m.
     """
-    return segment_breakpoints(rig)
+    return rig.segment_breakpoints()
 
 
 def minimum_elements(rig: RigSpec) -> int:
@@ -57,8 +57,7 @@ def beam_mesh(rig: RigSpec, n_elements: int) -> np.ndarray:
     ValueError
         If ``n_elements`` is not an integer or is below the minimum.
     """
-    if isinstance(n_elements, bool) or not isinstance(n_elements, int | np.integer):
-        raise InputError(f"n_elements must be an integer, got {n_elements!r}")
+    check_integer("n_elements", n_elements)
     breaks = beam_breakpoints(rig)
     lengths = np.diff(breaks)
     n_min = len(lengths)

@@ -20,6 +20,7 @@ opposite face (G1) this reproduces (28) and (26) exactly.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import tomllib
 from dataclasses import dataclass
@@ -29,7 +30,18 @@ from typing import Any, ClassVar
 import numpy as np
 
 from fem_plant.errors import InputError
-from fem_plant.section import BeamSegment, FilmCoupling, beam_segments, film_coupling
+from fem_plant.section import (
+    FILM_NAMES,
+    BeamSegment,
+    CouplingSegment,
+    FilmCoupling,
+    Layer,
+    LayeredSection,
+    merge_breakpoints,
+    merge_couplings,
+    segment_properties,
+)
+from mpc.validation import check_nonnegative, check_positive, check_positive_or_inf, check_real
 
 __all__ = [
     "STANDARD_GRAVITY",
@@ -66,30 +78,20 @@ class RigSpecError(InputError):
 
 
 def _check_positive(name: str, value: Any) -> None:
-    _check_finite(name, value)
-    if value <= 0.0:
-        raise RigSpecError(name, f"must be positive and finite, got {value!r}")
+    check_positive(name, value, error=RigSpecError)
 
 
 def _check_nonnegative(name: str, value: Any) -> None:
-    _check_finite(name, value)
-    if value < 0.0:
-        raise RigSpecError(name, f"must be non-negative and finite, got {value!r}")
+    check_nonnegative(name, value, error=RigSpecError)
 
 
 def _check_positive_or_inf(name: str, value: Any) -> None:
     """A positive quantity where ``inf`` means "none" or "no limit" (NaN refused)."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise RigSpecError(name, f"must be a real number, got {value!r}")
-    if not value > 0.0:  # also refuses NaN
-        raise RigSpecError(name, f"must be positive (inf for none), got {value!r}")
+    check_positive_or_inf(name, value, error=RigSpecError)
 
 
 def _check_finite(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise RigSpecError(name, f"must be a real number, got {value!r}")
-    if not math.isfinite(value):
-        raise RigSpecError(name, f"must be finite, got {value!r}")
+    check_real(name, value, error=RigSpecError)
 
 
 class _Record:
@@ -756,13 +758,47 @@ class RigSpec:
     def sections(self) -> tuple[BeamSegment, ...]:
         """The beam's segments between the film ends, each with its section (I6).
 
-        Breakpoints at the root, the tip and every film end (the FEM mesh has nodes
-        there). Without ``film_mechanics`` every section is the bare beam's (G3); with it,
-        a film-covered segment is a layered section: mass per length the sum of the
-        layers', bending stiffness about its own (shifted) neutral axis
-        (:mod:`fem_plant.section`).
+        Breakpoints at the root, the tip and every film end (:meth:`segment_breakpoints`;
+        the FEM mesh has nodes there). Without ``film_mechanics`` every section is the bare
+        beam's (G3); with it, a film-covered segment is a layered section of the beam and
+        the films that cover it: mass per length the sum of the layers', bending stiffness
+        about its own (shifted) neutral axis (:mod:`fem_plant.section`).
         """
-        return beam_segments(self)
+        beam = self.beam
+        bare = Layer("beam", beam.youngs_modulus, beam.density, beam.width, beam.thickness, 0.0)
+        out = []
+        for a, b in itertools.pairwise(self.segment_breakpoints()):
+            mid = 0.5 * (a + b)
+            films = tuple(
+                name
+                for name in FILM_NAMES
+                if (film := getattr(self, name)) is not None and film.start <= mid <= film.end
+            )
+            layers = [bare]
+            if self.film_mechanics:
+                layers += [self.film_layer(name) for name in films]
+            out.append(BeamSegment(float(a), float(b), films, LayeredSection(tuple(layers))))
+        return tuple(out)
+
+    def segment_breakpoints(self) -> np.ndarray:
+        """Positions where the section may change: root, tip and every film end, m.
+
+        Measured from the hub axis; sorted and distinct (ends closer than 1e-9 * L are
+        merged; an end within that of the tip is the tip).
+        """
+        root = self.hub.radius
+        tip = root + self.beam.length
+        films = [film for film in (self.actuator, self.sensor) if film is not None]
+        points = [root, tip, *[x for film in films for x in (film.start, film.end)]]
+        return merge_breakpoints(points, tip, 1e-9 * self.beam.length)
+
+    def film_layer(self, name: str) -> Layer:
+        """The film ``name`` (``"actuator"`` or ``"sensor"``) as a layer on its face (I6)."""
+        film: PiezoFilmSpec | None = getattr(self, name, None) if name in FILM_NAMES else None
+        if film is None:
+            raise InputError(f"name: the rig has no {name}, got {name!r}")
+        offset = film.face_sign * 0.5 * (self.beam.thickness + film.thickness)
+        return Layer(name, film.youngs_modulus, film.density, film.width, film.thickness, offset)
 
     def film_coupling(self) -> FilmCoupling:
         """The films' coupling coefficients per segment, for every model (G3, G4, I6).
@@ -772,7 +808,43 @@ class RigSpec:
         it: arms from each segment's neutral axis, and the sensor's feedthrough from the
         actuator's extension where the films overlap (:mod:`fem_plant.section`).
         """
-        return film_coupling(self)
+        act, sen = self.actuator, self.sensor
+        if not self.film_mechanics:
+            # G3 and G4: one segment per film, the thin-film arm t_b / 2 on a bare beam.
+            actuator = () if act is None else (
+                CouplingSegment(act.start, act.end, act.face_sign * self.actuator_moment_per_volt),
+            )  # fmt: skip
+            sensor = () if sen is None else (
+                CouplingSegment(sen.start, sen.end, -sen.face_sign * self.sensor_volts_per_radian),
+            )  # fmt: skip
+            return FilmCoupling(actuator, sensor, 0.0)
+        actuator_list: list[CouplingSegment] = []
+        sensor_list: list[CouplingSegment] = []
+        feedthrough = 0.0
+        for seg in self.sections():
+            if act is not None and "actuator" in seg.films:
+                c = act.d31 * act.youngs_modulus * act.width * seg.section.arm("actuator")
+                actuator_list.append(CouplingSegment(seg.start, seg.end, c))
+            if sen is not None and "sensor" in seg.films:
+                charge = sen.d31 * sen.youngs_modulus * sen.width / sen.capacitance  # V/strain m
+                sensor_list.append(
+                    CouplingSegment(seg.start, seg.end, -charge * seg.section.arm("sensor"))
+                )
+                if act is not None and "actuator" in seg.films:
+                    extension = act.d31 * act.youngs_modulus * act.width / seg.axial_stiffness
+                    feedthrough += charge * extension * seg.length
+        return FilmCoupling(
+            merge_couplings(actuator_list), merge_couplings(sensor_list), float(feedthrough)
+        )
+
+    def element_sections(self, node_x: np.ndarray) -> dict[str, np.ndarray]:
+        """Section properties of each element of a mesh with nodes ``node_x`` (m from the
+        hub axis, a node at every :meth:`segment_breakpoints` point): ``mass_per_length``
+        (kg/m), ``bending_stiffness`` (N m^2), ``axial_stiffness`` (N), each of shape
+        (n_nodes - 1,) (:func:`fem_plant.section.segment_properties`)."""
+        return segment_properties(
+            self.sections(), self.segment_breakpoints(), node_x, 1e-9 * self.beam.length
+        )
 
 
 def _new_record(cls: type, data: dict[str, Any], path: str) -> Any:

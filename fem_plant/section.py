@@ -29,34 +29,31 @@ depend on ``t_c``): G3 and G4 keep only the bending part of the actuator's force
 film mechanics brings the extension with the films' stiffness (docs/modeling.md I6 gives
 its size).
 
-Nothing here imports Exudyn or the rig module at run time (numpy only).
+This module works on primitives (layers, positions, coefficients) and knows nothing of the
+rig: :class:`~fem_plant.rig.RigSpec` reads its films and beam into them
+(``RigSpec.sections``, ``RigSpec.film_coupling``, ``RigSpec.element_sections``).
 """
 
 from __future__ import annotations
 
-import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from fem_plant.errors import InputError
 
-if TYPE_CHECKING:  # pragma: no cover - typing only (rig.py imports this module)
-    from fem_plant.rig import PiezoFilmSpec, RigSpec
-
 __all__ = [
+    "FILM_NAMES",
     "BeamSegment",
     "CouplingSegment",
     "FilmCoupling",
     "Layer",
     "LayeredSection",
-    "beam_segments",
-    "element_sections",
-    "film_coupling",
-    "film_layer",
-    "segment_breakpoints",
+    "merge_breakpoints",
+    "merge_couplings",
+    "segment_properties",
 ]
 
 #: Film names in the order a rig lists them (``RigSpec.actuator``, ``RigSpec.sensor``).
@@ -221,96 +218,19 @@ class FilmCoupling:
         return tuple((x, m) for x, m in sorted(points.items()) if m != 0.0)
 
 
-# ---------------------------------------------------------------------- construction
-def segment_breakpoints(rig: RigSpec) -> np.ndarray:
-    """Positions where the section may change: root, tip and every film end, m.
-
-    Positions are measured from the hub axis; sorted and distinct (ends closer than
-    1e-9 * L are merged; an end within that of the tip is the tip).
-    """
-    root = rig.hub.radius
-    tip = root + rig.beam.length
-    films = [film for film in (rig.actuator, rig.sensor) if film is not None]
-    points = sorted([root, tip, *[x for film in films for x in (film.start, film.end)]])
-    merge = 1e-9 * rig.beam.length
-    out = [points[0]]
-    for p in points[1:]:
-        if p - out[-1] > merge:
+# ---------------------------------------------------------------------- primitives
+def merge_breakpoints(points: Sequence[float], tip: float, tol: float) -> np.ndarray:
+    """Sorted, distinct positions (m): points closer than ``tol`` merged, the last ``tip``."""
+    ordered = sorted(points)
+    out = [ordered[0]]
+    for p in ordered[1:]:
+        if p - out[-1] > tol:
             out.append(p)
     out[-1] = tip
     return np.array(out)
 
 
-def film_layer(rig: RigSpec, name: str) -> Layer:
-    """The film ``name`` (``"actuator"`` or ``"sensor"``) as a layer on its face."""
-    film: PiezoFilmSpec | None = getattr(rig, name)
-    if film is None:
-        raise InputError(f"name: the rig has no {name}, got {name!r}")
-    offset = film.face_sign * 0.5 * (rig.beam.thickness + film.thickness)
-    return Layer(name, film.youngs_modulus, film.density, film.width, film.thickness, offset)
-
-
-def _beam_layer(rig: RigSpec) -> Layer:
-    b = rig.beam
-    return Layer("beam", b.youngs_modulus, b.density, b.width, b.thickness, 0.0)
-
-
-def _covers(film: PiezoFilmSpec | None, a: float, b: float) -> bool:
-    return film is not None and film.start <= 0.5 * (a + b) <= film.end
-
-
-def beam_segments(rig: RigSpec) -> tuple[BeamSegment, ...]:
-    """The beam's segments between :func:`segment_breakpoints`, each with its section.
-
-    With ``rig.film_mechanics`` off every section is the bare beam (G3); with it on a
-    segment's section stacks the beam and the films that cover it (module docstring).
-    """
-    breaks = segment_breakpoints(rig)
-    beam = _beam_layer(rig)
-    out = []
-    for a, b in itertools.pairwise(breaks):
-        films = tuple(name for name in FILM_NAMES if _covers(getattr(rig, name), a, b))
-        layers = [beam]
-        if rig.film_mechanics:
-            layers += [film_layer(rig, name) for name in films]
-        out.append(BeamSegment(float(a), float(b), films, LayeredSection(tuple(layers))))
-    return tuple(out)
-
-
-def film_coupling(rig: RigSpec) -> FilmCoupling:
-    """The films' coupling coefficients (module docstring; G3, G4, docs/modeling.md I6)."""
-    act, sen = rig.actuator, rig.sensor
-    if not rig.film_mechanics:
-        # G3 and G4: one segment per film, the thin-film arm t_b / 2 on a bare beam.
-        actuator = () if act is None else (
-            CouplingSegment(act.start, act.end, act.face_sign * rig.actuator_moment_per_volt),
-        )
-        sensor = () if sen is None else (
-            CouplingSegment(sen.start, sen.end, -sen.face_sign * rig.sensor_volts_per_radian),
-        )
-        return FilmCoupling(actuator, sensor, 0.0)
-    segments = beam_segments(rig)
-    actuator_list: list[CouplingSegment] = []
-    sensor_list: list[CouplingSegment] = []
-    feedthrough = 0.0
-    for seg in segments:
-        if "actuator" in seg.films:
-            c = act.d31 * act.youngs_modulus * act.width * seg.section.arm("actuator")
-            actuator_list.append(CouplingSegment(seg.start, seg.end, c))
-        if "sensor" in seg.films:
-            charge = sen.d31 * sen.youngs_modulus * sen.width / sen.capacitance  # V per strain m
-            sensor_list.append(
-                CouplingSegment(seg.start, seg.end, -charge * seg.section.arm("sensor"))
-            )
-            if "actuator" in seg.films:
-                extension = act.d31 * act.youngs_modulus * act.width / seg.axial_stiffness
-                feedthrough += charge * extension * seg.length
-    return FilmCoupling(
-        _merge(actuator_list), _merge(sensor_list), float(feedthrough)
-    )
-
-
-def _merge(segments: list[CouplingSegment]) -> tuple[CouplingSegment, ...]:
+def merge_couplings(segments: Sequence[CouplingSegment]) -> tuple[CouplingSegment, ...]:
     """Join adjacent segments with equal coefficients (fewer loads and terms, same sums)."""
     out: list[CouplingSegment] = []
     for seg in segments:
@@ -321,16 +241,21 @@ def _merge(segments: list[CouplingSegment]) -> tuple[CouplingSegment, ...]:
     return tuple(out)
 
 
-def element_sections(rig: RigSpec, node_x: np.ndarray) -> dict[str, np.ndarray]:
+def segment_properties(
+    segments: Sequence[BeamSegment], breakpoints: np.ndarray, node_x: np.ndarray, tol: float
+) -> dict[str, np.ndarray]:
     """Section properties of each element of a mesh, from the segment it lies in.
 
     Parameters
     ----------
-    rig : RigSpec
-        The rig.
+    segments : sequence of BeamSegment
+        The beam's segments, in order.
+    breakpoints : ndarray
+        Their ends (where the section may change), m from the hub axis.
     node_x : array_like, shape (n_nodes,)
-        Node positions from the hub axis, m, with a node at every breakpoint
-        (:func:`fem_plant.mesh.beam_mesh` puts one there).
+        Node positions from the hub axis, m, with a node at every breakpoint.
+    tol : float
+        How close a node must be to a breakpoint to be on it, m.
 
     Returns
     -------
@@ -343,10 +268,8 @@ def element_sections(rig: RigSpec, node_x: np.ndarray) -> dict[str, np.ndarray]:
         If an element spans a breakpoint (then it has no single section).
     """
     x = np.asarray(node_x, dtype=float)
-    segments = beam_segments(rig)
     starts = np.array([s.start for s in segments])
-    tol = 1e-9 * rig.beam.length
-    for p in segment_breakpoints(rig):
+    for p in breakpoints:
         if np.min(np.abs(x - p)) > tol:
             raise InputError(
                 f"node_x must have a node at every section breakpoint; none at {p!r} m"

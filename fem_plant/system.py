@@ -40,7 +40,6 @@ from exudyn.utilities import CreateSymbolicUserFunction
 
 from fem_plant.errors import InputError
 from fem_plant.rig import RigSpec
-from fem_plant.section import element_sections
 
 __all__ = [
     "HUB_MODES",
@@ -521,7 +520,7 @@ def _element_properties(
     linearized damping matrix is ``(bending_damping / EI) K`` as for the uniform beam
     (fem_plant.damping) and the calibration on the first clamped mode holds exactly.
     """
-    props = element_sections(rig, node_x)
+    props = rig.element_sections(node_x)
     ratio = props["bending_stiffness"] / rig.beam.bending_stiffness  # exactly 1 on bare beam
     props["bending_damping"] = float(bending_damping) * ratio
     return props

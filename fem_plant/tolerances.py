@@ -30,7 +30,6 @@ import numpy as np
 
 from fem_plant.errors import InputError
 from fem_plant.rig import RigSpec
-from fem_plant.section import element_sections
 
 __all__ = [
     "NEWTON_ABSOLUTE_TOLERANCE_FACTOR",
@@ -65,7 +64,7 @@ def residual_round_off(rig: RigSpec, node_x: np.ndarray) -> float:
     h = np.diff(x)
     ea = rig.beam.axial_stiffness
     if rig.film_mechanics:  # layered film segments are stiffer axially (I6): EA per element
-        scale = element_sections(rig, x)["axial_stiffness"] / ea
+        scale = rig.element_sections(x)["axial_stiffness"] / ea
         ratio = math.sqrt(float(np.sum((scale * x[1:] / h) ** 2)))
     else:
         ratio = math.sqrt(float(np.sum((x[1:] / h) ** 2)))

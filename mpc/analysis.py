@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpc._checks import FloatArray, as_matrix, frozen
 from mpc.errors import MPCError
+from mpc.validation import FloatArray, as_matrix, frozen
 
 __all__ = [
     "ClosedLoop",

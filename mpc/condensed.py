@@ -20,11 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpc._checks import FloatArray, frozen
 from mpc.errors import MPCError
 from mpc.prediction import PredictionMatrices, prediction_matrices
 from mpc.problem import MPCProblem
 from mpc.terminal import terminal_cost
+from mpc.validation import FloatArray, frozen
 
 __all__ = ["CondensedQP", "build_condensed_qp"]
 

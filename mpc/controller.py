@@ -17,12 +17,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from mpc import defaults
-from mpc._checks import FloatArray, as_vector, frozen
 from mpc.condensed import CondensedQP, build_condensed_qp
 from mpc.errors import MPCError
 from mpc.estimator import Estimator, KalmanEstimator, read_model
 from mpc.problem import MPCProblem
 from mpc.qp_solver import ProxQPSolver, QPSolver, QPWorkspace
+from mpc.validation import FloatArray, as_vector, frozen
 
 __all__ = ["LinearMPC", "MPCStep"]
 

@@ -18,7 +18,6 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike
 
-from mpc._checks import FloatArray, as_matrix, as_vector, frozen
 from mpc.defaults import (
     KF_INPUT_DISTURBANCE_NOISE,
     KF_INPUT_NOISE,
@@ -27,6 +26,7 @@ from mpc.defaults import (
     KF_STATE_NOISE_STD,
 )
 from mpc.errors import MPCError
+from mpc.validation import FloatArray, as_matrix, as_vector, frozen
 
 __all__ = ["Estimator", "FullStateEstimator", "KalmanEstimator", "read_model"]
 

@@ -22,8 +22,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from mpc import defaults
-from mpc._checks import FloatArray, as_positive_float, as_positive_int, frozen
 from mpc.errors import MPCError
+from mpc.validation import FloatArray, as_positive_float, as_positive_int, frozen
 
 __all__ = ["PIController", "PIStep", "symmetric_optimum"]
 

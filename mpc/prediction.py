@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mpc._checks import FloatArray, frozen
+from mpc.validation import FloatArray, frozen
 
 __all__ = ["PredictionMatrices", "blocking_matrix", "prediction_matrices"]
 

@@ -12,14 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpc import defaults
-from mpc._checks import (
+from mpc.errors import MPCError
+from mpc.validation import (
     FloatArray,
     as_nonnegative_float,
     as_positive_float,
     as_positive_int,
     as_vector,
 )
-from mpc.errors import MPCError
 
 __all__ = ["MPCProblem"]
 

@@ -61,8 +61,8 @@ from typing import Literal
 
 import numpy as np
 
-from mpc._checks import FloatArray
 from mpc.errors import MPCError
+from mpc.validation import FloatArray, as_nonnegative_float, as_positive_int, is_real
 
 __all__ = ["PROXSUITE_BUILD", "ProxQPSettings", "ProxQPWorkspace"]
 
@@ -135,21 +135,15 @@ class ProxQPSettings:
     def __post_init__(self) -> None:
         for name in ("eps_abs", "warm_mu_in"):
             value = getattr(self, name)
-            if not isinstance(value, int | float) or not np.isfinite(value) or value <= 0.0:
+            if not is_real(value) or not np.isfinite(value) or value <= 0.0:
                 raise MPCError(f"{name}: expected a finite float > 0, got {value!r}")
             object.__setattr__(self, name, float(value))
         if self.warm_mu_in <= 1.0e-5:
             raise MPCError(
                 f"warm_mu_in: must be > 1e-5 (ProxSuite cold-restarts below), got {self.warm_mu_in}"
             )
-        e = self.eps_rel
-        if not isinstance(e, int | float) or not np.isfinite(e) or e < 0.0:
-            raise MPCError(f"eps_rel: expected a finite float >= 0, got {e!r}")
-        object.__setattr__(self, "eps_rel", float(e))
-        mi = self.max_iter
-        if isinstance(mi, bool) or not isinstance(mi, int | np.integer) or mi < 1:
-            raise MPCError(f"max_iter: expected a positive int, got {mi!r}")
-        object.__setattr__(self, "max_iter", int(mi))
+        object.__setattr__(self, "eps_rel", as_nonnegative_float("eps_rel", self.eps_rel))
+        object.__setattr__(self, "max_iter", as_positive_int("max_iter", self.max_iter))
         if self.initial_guess not in _GUESSES:
             raise MPCError(
                 f"initial_guess: expected one of {sorted(_GUESSES)}, got {self.initial_guess!r}"

@@ -48,9 +48,9 @@ from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
-from mpc._checks import FloatArray
 from mpc.condensed import CondensedQP
 from mpc.proxsuite_adapter import ProxQPSettings, ProxQPWorkspace
+from mpc.validation import FloatArray
 
 __all__ = ["ProxQPSolver", "QPResult", "QPSolver", "QPWorkspace"]
 

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from mpc._checks import FloatArray, frozen
 from mpc.errors import MPCError
+from mpc.validation import FloatArray, frozen
 
 __all__ = ["TerminalCost", "terminal_cost"]
 

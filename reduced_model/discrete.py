@@ -2,26 +2,21 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
 from fem_plant.errors import InputError
+from mpc.validation import check_time
 
 __all__ = ["DiscreteModel", "check_time_step", "zoh_discretize", "zoh_matrices"]
 
 
 def check_time_step(name: str, value: object) -> float:
-    """``value`` as a float if it is a positive finite time in s; else ValueError naming it."""
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, int | float | np.floating | np.integer)
-        or not (math.isfinite(value) and value > 0)
-    ):
-        raise InputError(f"{name} must be a positive finite time in s, got {value!r}")
-    return float(value)
+    """``value`` as a float if it is a positive finite time in s; else InputError naming it
+    (:func:`mpc.validation.check_time`)."""
+    return check_time(name, value)
 
 
 def _as_matrix(name: str, value: np.ndarray, shape: tuple[int, int]) -> np.ndarray:

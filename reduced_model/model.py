@@ -40,6 +40,7 @@ import scipy.linalg
 
 from fem_plant.errors import InputError, InputTypeError
 from fem_plant.rig import RigSpec
+from mpc.validation import check_integer
 from reduced_model.discrete import DiscreteModel, check_time_step, zoh_discretize, zoh_matrices
 from reduced_model.modes import ClampedFreeModes, SteppedModes
 from reduced_model.statics import COUPLINGS, STATIC_LOADS, STATIC_OUTPUTS, CantileverStatics
@@ -126,8 +127,7 @@ class AssumedModesModel:
     ) -> None:
         if not isinstance(rig, RigSpec):
             raise InputTypeError(f"rig must be a RigSpec, got {type(rig).__name__}")
-        if isinstance(n_modes, bool) or not isinstance(n_modes, int | np.integer) or n_modes < 1:
-            raise InputError(f"n_modes must be an integer >= 1, got {n_modes!r}")
+        check_integer("n_modes", n_modes, minimum=1)
         if coupling not in COUPLINGS:
             raise InputError(f"coupling must be one of {COUPLINGS}, got {coupling!r}")
         if damping not in DAMPINGS:

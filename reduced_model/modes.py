@@ -20,6 +20,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from fem_plant.errors import InputError, RunError
+from mpc.validation import check_integer
 
 __all__ = ["ClampedFreeModes", "SteppedModes", "clamped_free_roots"]
 
@@ -46,8 +47,7 @@ def clamped_free_roots(n: int) -> np.ndarray:
     ndarray, shape (n,)
         ``lambda_i * L`` (dimensionless), ascending: 1.8751, 4.6941, 7.8548, ...
     """
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise InputError(f"n must be an integer >= 1, got {n!r}")
+    check_integer("n", n, minimum=1)
     roots = np.empty(int(n))
     for i in range(1, int(n) + 1):
         roots[i - 1] = brentq(
@@ -267,8 +267,7 @@ class SteppedModes:
         ):
             if not np.all(np.isfinite(v) & (v > 0.0)):
                 raise InputError(f"{name} must be positive and finite, got {v!r}")
-        if isinstance(n_modes, bool) or not isinstance(n_modes, int | np.integer) or n_modes < 1:
-            raise InputError(f"n_modes must be an integer >= 1, got {n_modes!r}")
+        check_integer("n_modes", n_modes, minimum=1)
         self.n_modes = int(n_modes)
         self.edges = np.concatenate([[0.0], np.cumsum(self._l)])
         self.length = float(self.edges[-1])

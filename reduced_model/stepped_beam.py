@@ -33,6 +33,7 @@ from scipy.optimize import brentq
 
 from fem_plant.errors import InputError
 from fem_plant.rig import RigSpec
+from mpc.validation import check_integer
 from reduced_model.modes import clamped_free_roots
 
 __all__ = ["SteppedBeam"]
@@ -159,8 +160,7 @@ class SteppedBeam:
         """
         if hub not in _HUBS:
             raise InputError(f"hub must be one of {_HUBS}, got {hub!r}")
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise InputError(f"n must be an integer >= 1, got {n!r}")
+        check_integer("n", n, minimum=1)
         # Clamped mode i lies between (15) for a uniform beam with the lowest EI and the
         # highest rho A and with the highest EI and the lowest rho A (Rayleigh's quotient
         # is monotonic in both; a tip mass only lowers them, bounded below by Dunkerley);

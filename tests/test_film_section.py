@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fem_plant.rig import RigSpec, RigSpecError
-from fem_plant.section import Layer, LayeredSection, beam_segments, element_sections
+from fem_plant.section import Layer, LayeredSection
 
 
 @pytest.fixture(scope="module")
@@ -213,15 +213,15 @@ def test_element_sections_follow_the_mesh(film_rig):
     from fem_plant.mesh import beam_mesh
 
     x = beam_mesh(film_rig, 16)
-    props = element_sections(film_rig, x)
+    props = film_rig.element_sections(x)
     mid = 0.5 * (x[1:] + x[:-1])
-    for seg in beam_segments(film_rig):
+    for seg in film_rig.sections():
         inside = (mid > seg.start) & (mid < seg.end)
         assert inside.any()
         assert np.all(props["bending_stiffness"][inside] == seg.bending_stiffness)
         assert np.all(props["mass_per_length"][inside] == seg.mass_per_length)
     with pytest.raises(ValueError, match="node at every section breakpoint"):
-        element_sections(film_rig, np.linspace(0.0, 1.0, 17))
+        film_rig.element_sections(np.linspace(0.0, 1.0, 17))
 
 
 def test_faces_decide_the_neutral_axis_shift(paper_rig):

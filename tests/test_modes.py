@@ -114,7 +114,7 @@ def test_closed_form_integrals_match_quadrature() -> None:
 
 
 def test_bad_arguments() -> None:
-    with pytest.raises(ValueError, match="n must be"):
+    with pytest.raises(ValueError, match=r"^n: must be an integer >= 1, got 0"):
         clamped_free_roots(0)
     with pytest.raises(ValueError, match="length"):
         ClampedFreeModes(-1.0, 3)
