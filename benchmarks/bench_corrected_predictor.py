@@ -43,7 +43,7 @@ def closed_loop(rig: RigSpec, n_modes: int, corrected: bool, duration: float) ->
     if run.error:
         raise RuntimeError(run.error)
     metrics = positioning_metrics(run, SET_POINT, amp)
-    one_step = run.predicted_outputs[:-1, 0, 1] - run.measurement[1:, 1]  # v_oc, V
+    one_step = run.record["predicted_outputs"][:-1, 0, 1] - run.measurement[1:, 1]  # v_oc, V
     return {
         **metrics,
         "v_oc_pred_rms_V": float(np.sqrt(np.mean(one_step**2))),

@@ -42,8 +42,10 @@ def loop_on(rig: RigSpec) -> tuple[LoopOptions, RigSpec]:
     opts = LoopOptions(
         delay=0.37 * TS,
         noise_std=(1e-4, 1e-5),
-        v_theta_quantizer=Quantizer.from_bits(16, -10.0, 10.0),
-        v_oc_quantizer=Quantizer.from_bits(16, -0.1, 0.1),
+        quantizers={
+            "v_theta": Quantizer.from_bits(16, -10.0, 10.0),
+            "v_oc": Quantizer.from_bits(16, -0.1, 0.1),
+        },
     )
     return opts, rig.replace(sensor={"input_resistance": 1e6})
 
@@ -63,7 +65,7 @@ def _interleaved(runs: dict, repeats: int) -> tuple[dict[str, float], dict]:
 def overhead(repeats: int) -> bool:
     rig = RigSpec.paper()
     opts, rig_on = loop_on(rig)
-    adc = LoopOptions(v_theta_quantizer=opts.v_theta_quantizer, v_oc_quantizer=opts.v_oc_quantizer)
+    adc = LoopOptions(quantizers=opts.quantizers)
     n = round(DURATION / TS)
     u = np.array([10.0, 50.0])
 

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from studies.metrics import METRIC_UNITS
+from studies.metrics import metric_units
 from studies.mismatch import DEFAULT_CASE, load_results, write_tables
 
 ERRORS = (
@@ -72,7 +72,7 @@ def synthetic_study(out: Path, n: int, seed: int = 0) -> None:
         status = "ok" if i == 0 or rng.random() > 0.03 else rng.choice(["unstable", "failed"])
         metrics = None
         if status != "failed":
-            metrics = {name: float(rng.random()) for name in METRIC_UNITS}
+            metrics = {name: float(rng.random()) for name in metric_units()}
             metrics.update(bound_violations=0, clip_count=int(rng.integers(5)), completed=True)
             metrics.update(solver_failures=0)
         result = {

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
+from typing import ClassVar
 
 import exudyn as exu
 import numpy as np
@@ -210,6 +211,11 @@ class FemPlant:
         Cable2D bending damping d_b, N m^2 s (of the bare beam's elements; with
         ``rig.film_mechanics`` a layered element gets ``d_b EI_e / EI``, I6).
     """
+
+    #: The input and output names, in the order ``step`` takes and returns them (the
+    #: plant protocol of ``studies.plant``): u = [v_m, v_p], y = [v_theta, v_oc], V.
+    inputs: ClassVar[tuple[str, ...]] = ("v_m", "v_p")
+    outputs: ClassVar[tuple[str, ...]] = ("v_theta", "v_oc")
 
     def __init__(
         self,

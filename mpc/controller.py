@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from math import isfinite
 from time import perf_counter_ns
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -22,6 +23,7 @@ from mpc.errors import MPCError
 from mpc.estimator import Estimator, KalmanEstimator, read_model
 from mpc.problem import MPCProblem
 from mpc.qp_solver import ProxQPSolver, QPSolver, QPWorkspace
+from mpc.record import RecordField
 from mpc.validation import FloatArray, as_vector, frozen
 
 __all__ = ["LinearMPC", "MPCStep"]
@@ -132,6 +134,19 @@ class LinearMPC:
     MPCError
         Naming the argument, for any invalid argument (see :class:`mpc.MPCProblem`).
     """
+
+    #: What the closed loop records of each step (:mod:`mpc.record`): attributes of
+    #: :class:`MPCStep` and the names of their arrays in a trajectory's record.
+    step_record: ClassVar[tuple[RecordField, ...]] = (
+        RecordField("predicted_outputs", "predicted_outputs", float, ("p", "n_y"), "V"),
+        RecordField("planned_inputs", "planned_inputs", float, ("m", "n_u"), "V"),
+        RecordField("x_hat", "x_hat", float, ("n_x_hat",), "state units"),
+        RecordField("iterations", "qp_iterations", int, (), "count"),
+        RecordField("solve_time_us", "qp_solve_time_us", float, (), "us"),
+        RecordField("step_time_us", "step_time_us", float, (), "us"),
+        RecordField("solved", "qp_solved", bool, (), ""),
+        RecordField("status", "qp_status", str, (), ""),
+    )
 
     def __init__(
         self,

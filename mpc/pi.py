@@ -17,13 +17,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from mpc import defaults
 from mpc.errors import MPCError
-from mpc.validation import FloatArray, as_positive_float, as_positive_int, frozen
+from mpc.record import RecordField
+from mpc.validation import (
+    FloatArray,
+    as_nonnegative_float,
+    as_positive_float,
+    as_positive_int,
+    frozen,
+)
 
 __all__ = ["PIController", "PIStep", "symmetric_optimum"]
 
@@ -107,6 +115,14 @@ class PIController:
         Naming the argument for negative or NaN gains, u_min > u_max, bad indices.
     """
 
+    #: What the closed loop records of each step (:mod:`mpc.record`): attributes of
+    #: :class:`PIStep`.
+    step_record: ClassVar[tuple[RecordField, ...]] = (
+        RecordField("error", "error", float, (), "V"),
+        RecordField("integral", "integral", float, (), "V"),
+        RecordField("saturated", "saturated", bool, (), ""),
+    )
+
     def __init__(
         self,
         kp: float,
@@ -120,13 +136,8 @@ class PIController:
         output_index: int = 0,
         input_index: int = 0,
     ) -> None:
-        for name, value in (("kp", kp), ("ki", ki)):
-            if not isinstance(value, int | float | np.floating) or not math.isfinite(value):
-                raise MPCError(f"{name}: expected a finite float >= 0, got {value!r}")
-            if value < 0.0:
-                raise MPCError(f"{name}: expected a finite float >= 0, got {value!r}")
-        self.kp = float(kp)
-        self.ki = float(ki)
+        self.kp = as_nonnegative_float("kp", kp)
+        self.ki = as_nonnegative_float("ki", ki)
         self.Ts = as_positive_float("Ts", Ts)
         if not (float(u_min) <= float(u_max)) or math.isnan(float(u_min)):
             raise MPCError(f"u_min: must be <= u_max, got u_min={u_min}, u_max={u_max}")

@@ -129,8 +129,10 @@ def check_positive_or_inf(
     name: str, value: Any, *, unit: str = "", error: ErrorFactory = input_error
 ) -> float:
     """A real number > 0 where ``inf`` means "none" or "no limit" (NaN refused)."""
-    out = check_real(name, value, finite=False, error=error)
-    if not out > 0.0:
+    if not is_real(value):
+        raise error(name, f"must be a real number, got {value!r}")
+    out = float(value)
+    if not out > 0.0:  # also refuses NaN
         raise error(name, f"must be positive (inf for none){_in(unit)}, got {value!r}")
     return out
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import OrderedDict
+from typing import ClassVar
 
 import numpy as np
 
@@ -52,6 +53,11 @@ class LinearPlant:
     x0 : array_like, shape (2(N+1),), optional
         Initial state used by :meth:`reset`; default rest.
     """
+
+    #: The input and output names, in the order ``step`` takes and returns them (the
+    #: plant protocol of ``studies.plant``): u = [v_m, v_p], y = [v_theta, v_oc], V.
+    inputs: ClassVar[tuple[str, ...]] = ("v_m", "v_p")
+    outputs: ClassVar[tuple[str, ...]] = ("v_theta", "v_oc")
 
     def __init__(self, model: AssumedModesModel, x0: np.ndarray | None = None) -> None:
         if not isinstance(model, AssumedModesModel):

@@ -11,9 +11,8 @@ import importlib
 from typing import Any
 
 __all__ = [
-    "METRIC_UNITS",
+    "METRICS",
     "SIGNAL_UNITS",
-    "STEP_RECORD",
     "Controller",
     "LoopOptions",
     "OpenLoop",
@@ -26,11 +25,10 @@ __all__ = [
 ]
 
 _LAZY = {
-    "METRIC_UNITS": "studies.metrics",
+    "METRICS": "studies.metrics",
     "positioning_metrics": "studies.metrics",
     "SIGNAL_UNITS": "studies.plant",
     "Plant": "studies.plant",
-    "STEP_RECORD": "studies.trajectory",
     "RecordField": "studies.trajectory",
     "Trajectory": "studies.trajectory",
     "Controller": "studies.harness",

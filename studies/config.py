@@ -484,14 +484,13 @@ def loop_options(config: Mapping[str, Any]) -> Any:
     from studies.loop import LoopOptions, Quantizer
 
     loop, noise = config["loop"], config["manoeuvre"]["noise_std"]
-    quantizers = {}
-    for channel in ("v_theta", "v_oc"):
-        bits = loop[f"{channel}_bits"]
-        quantizers[f"{channel}_quantizer"] = (
-            Quantizer.from_bits(bits, *loop[f"{channel}_range"]) if bits else None
-        )
+    quantizers = {
+        channel: Quantizer.from_bits(loop[f"{channel}_bits"], *loop[f"{channel}_range"])
+        for channel in ("v_theta", "v_oc")
+        if loop[f"{channel}_bits"]
+    }
     return LoopOptions(
-        delay=loop["delay"], noise_std=tuple(noise) if any(noise) else None, **quantizers
+        delay=loop["delay"], noise_std=tuple(noise) if any(noise) else None, quantizers=quantizers
     )
 
 

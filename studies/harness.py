@@ -21,23 +21,30 @@ from typing import Any, Protocol
 import numpy as np
 
 from fem_plant.errors import InputError
-from reduced_model.discrete import check_time_step
+from mpc.record import RecordField
+from mpc.validation import check_integer, check_time
 from studies.loop import LoopOptions, SampledLoop, plant_rig
 from studies.plant import Plant
-from studies.trajectory import STATUS_ATTR, STEP_RECORD, Trajectory
+from studies.trajectory import Trajectory
 
 __all__ = ["Controller", "OpenLoop", "simulate"]
 
 
 class Controller(Protocol):
-    """What :func:`simulate` needs from a controller (``mpc.LinearMPC``, ``mpc.PIController``)."""
+    """What :func:`simulate` needs from a controller (``mpc.LinearMPC``, ``mpc.PIController``).
+
+    Optionally also ``Ts`` (the sample time it was designed for, checked against the
+    loop's), ``step_record`` (the fields of its per-step record, :mod:`mpc.record`) and
+    ``last`` (that record of the step just taken).
+    """
 
     def reset(self, u0: np.ndarray | None = None) -> None:
         """Forget the past; start from input ``u0`` (V) or zero."""
         ...
 
     def step(self, y_measured: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        """Return u = [v_m, v_p] (V) from y = [v_theta, v_oc] (V) and the reference."""
+        """Return u, one value per plant input (V), from the measurement y (one value per
+        plant output) and the reference."""
         ...
 
 
@@ -47,7 +54,8 @@ class OpenLoop:
     Parameters
     ----------
     u_of_t : callable
-        ``u_of_t(t) -> [v_m, v_p]`` in V, evaluated at the sample instants.
+        ``u_of_t(t) -> u`` (one value per plant input, e.g. ``[v_m, v_p]`` in V), evaluated
+        at the sample instants.
     Ts : float
         Sample time the harness will use, s (to know t from the step count).
     """
@@ -89,11 +97,13 @@ def simulate(
     Parameters
     ----------
     plant : Plant
-        Anything implementing :class:`studies.plant.Plant`; it is reset first.
+        Anything implementing :class:`studies.plant.Plant`; it is reset first. Its
+        ``inputs`` and ``outputs`` size the loop and name the trajectory's columns.
     controller : Controller
-        ``reset(u0)`` and ``step(y, reference) -> u``; reset first. If it has a ``last``
-        attribute (``mpc.LinearMPC``), its per-step record is logged. If it has a ``Ts``
-        attribute (``mpc.LinearMPC``, ``mpc.PIController``), it must equal ``Ts``.
+        ``reset(u0)`` and ``step(y, reference) -> u``; reset first. If it declares a
+        ``step_record`` (``mpc.LinearMPC``, ``mpc.PIController``), those fields of its
+        ``last`` record are kept at every sample (``Trajectory.record``). If it has a
+        ``Ts`` attribute, it must equal ``Ts``.
     reference : array_like or callable
         The reference passed to ``controller.step``: a constant array (e.g.
         ``[v_theta_ref, 0]`` in V), or ``reference(t) -> array`` evaluated at each t_k.
@@ -110,8 +120,8 @@ def simulate(
     shape_interval : float, optional
         Record ``plant.beam_shape()`` every this many seconds (needs a plant with
         ``beam_shape``), s; None records none.
-    noise_std : array_like, shape (2,), optional
-        Standard deviation of white measurement noise on [v_theta, v_oc], V (the same as
+    noise_std : array_like, shape (n_y,), optional
+        Standard deviation of white measurement noise on each plant output, V (the same as
         ``loop=LoopOptions(noise_std=...)``; give it in one place).
     seed : int, default 0
         Seed of the noise generator (the run is reproducible).
@@ -139,27 +149,26 @@ def simulate(
         If the plant or the controller raises mid-run, the trajectory holds everything up
         to the failure and ``error`` says where (time) and why; nothing is lost.
     """
-    Ts = check_time_step("Ts", Ts)
+    Ts = check_time("Ts", Ts)
     own_Ts = getattr(controller, "Ts", None)  # LinearMPC, PIController: designed for it
     if own_Ts is not None and abs(float(own_Ts) - Ts) > 1e-9 * Ts:
         raise InputError(
-            f"Ts must equal the controller's own sample time {float(own_Ts)!r} s "
+            f"Ts: must equal the controller's own sample time {float(own_Ts)!r} s "
             f"(it was designed for it), got {Ts!r} s"
         )
-    duration = check_time_step("duration", duration)
-    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-        raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
+    inputs, outputs = _signal_names(plant)
+    duration = check_time("duration", duration)
+    substeps = check_integer("substeps", substeps, minimum=1)
     n_samples = round(duration / Ts)
     if n_samples < 1 or abs(n_samples * Ts - duration) > 1e-9 * duration:
         raise InputError(
-            f"duration must be a whole number of samples of Ts = {Ts} s, got {duration!r} s"
+            f"duration: must be a whole number of samples of Ts = {Ts} s, got {duration!r} s"
         )
     if shape_interval is not None:
-        shape_interval = check_time_step("shape_interval", shape_interval)
+        shape_interval = check_time("shape_interval", shape_interval)
         if not hasattr(plant, "beam_shape"):
-            raise InputError("shape_interval needs a plant with beam_shape()")
-    if isinstance(preview, bool) or not isinstance(preview, int) or preview < 0:
-        raise InputError(f"preview must be an integer >= 0, got {preview!r}")
+            raise InputError("shape_interval: needs a plant with beam_shape()")
+    preview = check_integer("preview", preview, minimum=0)
     if callable(reference):
         ref_grid = np.array(
             [np.asarray(reference(k * Ts), dtype=float) for k in range(n_samples + preview)]
@@ -170,33 +179,36 @@ def simulate(
         )
     if ref_grid.ndim != 2 or not np.all(np.isfinite(ref_grid)):
         raise InputError(
-            f"reference must be a finite 1-D array or a callable returning one, got {reference!r}"
+            f"reference: must be a finite 1-D array or a callable returning one, got {reference!r}"
         )
     if loop is None:
         loop = LoopOptions()
     if noise_std is not None:
         if loop.noise_std is not None:
-            raise InputError("noise_std is given twice (argument and loop.noise_std); give one")
+            raise InputError("noise_std: is given twice (argument and loop.noise_std); give one")
         loop = loop.replace(noise_std=noise_std)
-    sampled = SampledLoop(loop, Ts, substeps, getattr(plant, "min_step", 0.0), plant_rig(plant))
+    sampled = SampledLoop(
+        loop, Ts, substeps, getattr(plant, "min_step", 0.0), plant_rig(plant), outputs
+    )
     if not sampled.is_ideal:
         meta = {**(meta or {}), "loop": sampled.describe()}
     rng = np.random.default_rng(seed)
+    fields: tuple[RecordField, ...] = tuple(getattr(controller, "step_record", ()))
 
     plant.reset()
     controller.reset()
     sampled.reset(plant.signals)
-    u_held = np.zeros(2)  # the input before the first sample's takes effect (delay)
+    n_u, n_y = len(inputs), len(outputs)
+    u_held = np.zeros(n_u)  # the input before the first sample's takes effect (delay)
     n_rec = n_samples * substeps + 1
     names = list(plant.signals)
     rec = np.full((n_rec, len(names)), np.nan)
     rec_time = np.full(n_rec, np.nan)
     rec[0] = [plant.signals[k] for k in names]
     rec_time[0] = 0.0
-    y_meas = np.full((n_samples, 2), np.nan)
-    u_cmd = np.full((n_samples, 2), np.nan)
-    status: list[str] = []
-    ctrl: dict[str, np.ndarray] = {}
+    y_meas = np.full((n_samples, n_y), np.nan)
+    u_cmd = np.full((n_samples, n_u), np.nan)
+    record: dict[str, np.ndarray] = {}
     shapes: list[np.ndarray] = []
     shape_times: list[float] = []
     next_shape = 0.0
@@ -223,6 +235,7 @@ def simulate(
                 "clip_count": int(getattr(plant, "clip_count", 0)),
             }
         )
+        kept = tuple(f for f in fields if f.name in record)
         return Trajectory(
             Ts=Ts,
             time=rec_time[:n_keep],
@@ -231,12 +244,14 @@ def simulate(
             measurement=y_meas[:k_done],
             command=u_cmd[:k_done],
             reference=np.array(ref_grid[:k_done]),
-            qp_status=status[:k_done],
+            inputs=inputs,
+            outputs=outputs,
+            record={f.name: record[f.name][:k_done] for f in kept},
+            record_fields=kept,
             shape_time=np.array(shape_times),
             beam_shapes=(np.array(shapes) if shapes else np.zeros((0, 0, 2))),
             meta=info,
             error=error,
-            **{name: values[:k_done] for name, values in ctrl.items()},
         )
 
     wall0 = _time.perf_counter()
@@ -246,12 +261,17 @@ def simulate(
         r_k = ref_grid[k + 1 : k + 1 + preview] if preview else ref_grid[k]
         try:
             u = np.asarray(controller.step(y, r_k), dtype=float)
+            if u.shape != (n_u,):
+                raise InputError(
+                    f"u: the controller returned shape {u.shape}, expected ({n_u},) for the "
+                    f"plant's inputs {list(inputs)}"
+                )
         except Exception as exc:
             error = f"controller failed at t = {t_k:.6g} s (sample {k}): {exc}"
             break
         y_meas[k], u_cmd[k] = y, u
-        last = getattr(controller, "last", None)
-        status.append(_record_controller(ctrl, last, k, n_samples))
+        if fields:
+            _record_step(record, fields, getattr(controller, "last", None), k, n_samples)
         try:
             for piece in sampled.pieces:
                 plant.step(u_held if piece.previous else u, piece.dt)
@@ -285,16 +305,35 @@ def simulate(
     return assemble(i_rec + 1, k_done, error, wall)
 
 
-def _record_controller(store: dict[str, np.ndarray], last: Any, k: int, n: int) -> str:
-    """Copy the controller's last step record (:data:`STEP_RECORD`) into preallocated
-    arrays; return its status text ("" without one)."""
+def _signal_names(plant: Plant) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The plant's input and output names (the plant protocol), checked."""
+    names = []
+    for attr in ("inputs", "outputs"):
+        value = getattr(plant, attr, None)
+        if not (
+            isinstance(value, tuple) and value and all(isinstance(n, str) for n in value)
+        ):
+            raise InputError(
+                f"plant.{attr}: a plant must name its {attr} (a tuple of signal names, "
+                f"studies.plant.Plant), got {value!r}"
+            )
+        names.append(value)
+    return names[0], names[1]
+
+
+def _record_step(
+    store: dict[str, np.ndarray], fields: tuple[RecordField, ...], last: Any, k: int, n: int
+) -> None:
+    """Copy the controller's record of step k (``controller.last``, the fields it declares
+    in ``step_record``) into preallocated arrays, created at the first step."""
     if last is None:
-        return ""
-    for f in STEP_RECORD:
+        return
+    for f in fields:
         value = getattr(last, f.attr, None)
         if value is None:
             continue
-        if f.name not in store:
-            store[f.name] = np.zeros((n, *np.shape(value)), dtype=f.dtype)
-        store[f.name][k] = value
-    return str(getattr(last, STATUS_ATTR, ""))
+        array = store.get(f.name)
+        if array is None:
+            dtype = object if f.dtype is str else f.dtype
+            array = store[f.name] = np.zeros((n, *np.shape(value)), dtype=dtype)
+        array[k] = value

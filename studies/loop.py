@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -39,10 +40,13 @@ import numpy as np
 
 from fem_plant.errors import InputError, InputTypeError
 from fem_plant.rig import RigSpec
+from mpc.errors import under
+from mpc.validation import check_integer, check_real, is_numeric_array, is_real
 
 __all__ = [
     "DELAY_ROUNDING",
     "MAX_BITS",
+    "SENSOR_OUTPUT",
     "LoopOptions",
     "Piece",
     "Quantizer",
@@ -55,12 +59,8 @@ __all__ = [
 MAX_BITS = 32
 #: A delay within this fraction of Ts of a plant-step boundary is that boundary (round-off).
 DELAY_ROUNDING = 1e-9
-
-
-def _real(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise InputTypeError(f"{name} must be a real number, got {value!r}")
-    return float(value)
+#: The output read through the sensor film's electronics (I7): its open-circuit voltage.
+SENSOR_OUTPUT = "v_oc"
 
 
 @dataclass(frozen=True)
@@ -90,16 +90,15 @@ class Quantizer:
     upper: float = math.inf
 
     def __post_init__(self) -> None:
-        step = _real("step", self.step)
+        step, lower, upper = (_number(n, getattr(self, n)) for n in ("step", "lower", "upper"))
         if not (math.isfinite(step) and step > 0.0):
-            raise InputError(f"step must be a positive finite voltage in V, got {self.step!r}")
-        lower, upper = _real("lower", self.lower), _real("upper", self.upper)
+            raise InputError(f"step: must be a positive finite voltage in V, got {self.step!r}")
         if math.isnan(lower) or lower == math.inf:
-            raise InputError(f"lower must be a voltage in V or -inf, got {self.lower!r}")
+            raise InputError(f"lower: must be a voltage in V or -inf, got {self.lower!r}")
         if math.isnan(upper) or upper == -math.inf:
-            raise InputError(f"upper must be a voltage in V or inf, got {self.upper!r}")
+            raise InputError(f"upper: must be a voltage in V or inf, got {self.upper!r}")
         if not upper >= lower:
-            raise InputError(f"upper must be at least lower = {lower!r} V, got {upper!r} V")
+            raise InputError(f"upper: must be at least lower = {lower!r} V, got {upper!r} V")
         for name, value in (("step", step), ("lower", lower), ("upper", upper)):
             object.__setattr__(self, name, value)
         # Derived once (not fields): the levels' origin and the extreme levels, V.
@@ -119,14 +118,11 @@ class Quantizer:
         level is ``upper - step`` (as a converter's highest code). A range symmetric about
         0 (e.g. -10..10 V) has 0 V as a level.
         """
-        if isinstance(bits, bool) or not isinstance(bits, int | np.integer):
-            raise InputTypeError(f"bits must be an integer, got {bits!r}")
-        if not 1 <= bits <= MAX_BITS:
-            raise InputError(f"bits must be in [1, {MAX_BITS}], got {bits!r}")
-        lo, hi = _real("range", lower), _real("range", upper)
+        bits = check_integer("bits", bits, minimum=1, maximum=MAX_BITS, type_error=_type_error)
+        lo, hi = _number("range", lower), _number("range", upper)
         if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
             raise InputError(
-                f"range must be two finite voltages lower < upper, got [{lower}, {upper}]"
+                f"range: must be two finite voltages lower < upper, got [{lower}, {upper}]"
             )
         step = (hi - lo) / 2.0**bits
         return cls(step=step, lower=lo, upper=hi - step)
@@ -184,7 +180,7 @@ class Quantizer:
         if "range" in data:
             rng = data["range"]
             if not isinstance(rng, list | tuple) or len(rng) != 2:
-                raise InputError(f"range must be [lower, upper] in V, got {rng!r}")
+                raise InputError(f"range: must be [lower, upper] in V, got {rng!r}")
             if "bits" in data:
                 return cls.from_bits(data["bits"], rng[0], rng[1])
             return cls(step=data["step"], lower=rng[0], upper=rng[1])
@@ -197,6 +193,8 @@ class LoopOptions:
 
     Frozen and validated at construction; change one with :meth:`replace`. The sensor
     electronics (I7) are the rig's (``rig.sensor.input_resistance``), not an option here.
+    The measurement options name the plant's outputs (``plant.outputs``; the paper's rig:
+    ``v_theta``, ``v_oc``); :func:`studies.harness.simulate` checks them against the plant.
 
     Attributes
     ----------
@@ -205,35 +203,43 @@ class LoopOptions:
         input computed at t_k acts from t_k + tau_d (docs/modeling.md I1). A delay within
         the plant's shortest step (``FemPlant.min_step``, 2e-7 s by default) of a plant-step
         boundary is realised as that boundary (:func:`sample_pieces`).
-    noise_std : tuple of 2 floats, optional
-        Standard deviation of white noise added to the sampled [v_theta, v_oc], V (seeded by
-        ``simulate``'s ``seed``); before the quantizer, as at an ADC's input.
-    v_theta_quantizer, v_oc_quantizer : Quantizer, optional
-        The ADC of each channel (docs/modeling.md I2); None reads the exact value.
+    noise_std : tuple of floats, optional
+        Standard deviation of white noise added to each sampled output, one per plant
+        output in their order, V (seeded by ``simulate``'s ``seed``); before the
+        quantizer, as at an ADC's input.
+    quantizers : dict[str, Quantizer]
+        The ADC of each output that has one, by output name (docs/modeling.md I2); an
+        output without one reads the exact value.
     """
 
     delay: float = 0.0
-    noise_std: tuple[float, float] | None = None
-    v_theta_quantizer: Quantizer | None = None
-    v_oc_quantizer: Quantizer | None = None
+    noise_std: tuple[float, ...] | None = None
+    quantizers: Mapping[str, Quantizer] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        delay = _real("delay", self.delay)
-        if not (math.isfinite(delay) and delay >= 0.0):
-            raise InputError(f"delay must be a non-negative finite time in s, got {self.delay!r}")
+        delay = check_real("delay", self.delay, type_error=_type_error)
+        if delay < 0.0:
+            raise InputError(f"delay: must be a non-negative finite time in s, got {self.delay!r}")
         object.__setattr__(self, "delay", delay)
         if self.noise_std is not None:
-            numeric = _is_numeric(self.noise_std)
-            noise = np.asarray(self.noise_std, dtype=float) if numeric else np.zeros(0)
-            if noise.shape != (2,) or not np.all(np.isfinite(noise) & (noise >= 0)):
+            numeric = is_numeric_array(self.noise_std)
+            noise = np.asarray(self.noise_std, dtype=float) if numeric else np.zeros((0, 0))
+            if noise.ndim != 1 or not noise.size or not np.all(np.isfinite(noise) & (noise >= 0)):
                 raise InputError(
-                    f"noise_std must be 2 non-negative numbers in V, got {self.noise_std!r}"
+                    f"noise_std: must be one non-negative number per output in V, got "
+                    f"{self.noise_std!r}"
                 )
-            object.__setattr__(self, "noise_std", (float(noise[0]), float(noise[1])))
-        for name in ("v_theta_quantizer", "v_oc_quantizer"):
-            value = getattr(self, name)
-            if value is not None and not isinstance(value, Quantizer):
-                raise InputTypeError(f"{name} must be a Quantizer or None, got {value!r}")
+            object.__setattr__(self, "noise_std", tuple(float(v) for v in noise))
+        if not isinstance(self.quantizers, Mapping):
+            raise InputTypeError(
+                f"quantizers: must be a dict of output name -> Quantizer, got {self.quantizers!r}"
+            )
+        for name, value in self.quantizers.items():
+            if not isinstance(name, str) or not isinstance(value, Quantizer):
+                raise InputTypeError(
+                    f"quantizers.{name}: must be a Quantizer of a named output, got {value!r}"
+                )
+        object.__setattr__(self, "quantizers", dict(self.quantizers))
 
     @property
     def is_ideal(self) -> bool:
@@ -251,49 +257,50 @@ class LoopOptions:
             out["delay"] = self.delay
         if self.noise_std is not None:
             out["noise_std"] = list(self.noise_std)
-        for name in ("v_theta_quantizer", "v_oc_quantizer"):
-            if getattr(self, name) is not None:
-                out[name] = getattr(self, name).to_dict()
+        if self.quantizers:
+            out["quantizers"] = {name: q.to_dict() for name, q in self.quantizers.items()}
         return out
 
     @classmethod
     def from_dict(cls, data: Any, path: str = "loop") -> LoopOptions:
-        """From a plain dict (a study file's table), errors naming the dotted key.
+        """From a plain dict, errors naming the dotted key.
 
-        Keys: ``delay`` (s), ``noise_std`` ([V, V]), ``v_theta_quantizer`` and
-        ``v_oc_quantizer`` (each a :meth:`Quantizer.from_dict` table, or None).
+        Keys: ``delay`` (s), ``noise_std`` ([V, ...], one per output) and ``quantizers``
+        (output name -> a :meth:`Quantizer.from_dict` table).
         """
         if not isinstance(data, dict):
-            raise InputTypeError(f"{path} must be a table of loop options, got {data!r}")
+            raise InputTypeError(f"{path}: must be a table of loop options, got {data!r}")
         names = [f.name for f in dataclasses.fields(cls)]
         kwargs: dict[str, Any] = {}
         for key, value in data.items():
             if key not in names:
                 raise InputError(f"{path}.{key}: unknown key; expected one of {names}")
-            if key.endswith("_quantizer") and value is not None:
-                try:
-                    value = Quantizer.from_dict(value)
-                except InputError as err:
-                    raise _under(f"{path}.{key}", err) from None
+            if key == "quantizers":
+                if not isinstance(value, dict):
+                    raise InputTypeError(f"{path}.quantizers: must be a table, got {value!r}")
+                quantizers = {}
+                for name, table in value.items():
+                    try:
+                        quantizers[name] = Quantizer.from_dict(table)
+                    except InputError as err:
+                        raise under(f"{path}.quantizers.{name}", err) from None
+                value = quantizers
             kwargs[key] = value
         try:
             return cls(**kwargs)
         except InputError as err:
-            raise _under(path, err) from None
+            raise under(path, err) from None
 
 
-def _under(path: str, err: InputError) -> InputError:
-    """The same error with its message under the dotted ``path`` ("loop.delay must ...")."""
-    text = str(err)
-    return type(err)(f"{path}: {text}" if text.startswith("must") else f"{path}.{text}")
+def _type_error(name: str, reason: str) -> InputError:
+    return InputTypeError(f"{name}: {reason}")
 
 
-def _is_numeric(value: Any) -> bool:
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError):
-        return False
-    return arr.dtype.kind in "biuf" and arr.dtype.kind != "b"
+def _number(name: str, value: Any) -> float:
+    """A real number as a float (inf and NaN kept for the caller's own checks)."""
+    if not is_real(value):
+        raise InputTypeError(f"{name}: must be a real number, got {value!r}")
+    return float(value)
 
 
 class Piece(NamedTuple):
@@ -370,8 +377,11 @@ class SampledLoop:
         The plant's shortest step, s (``FemPlant.min_step``; 0 for a plant without one).
     rig : RigSpec, optional
         The plant's rig, for the sensor electronics (I7): with a sensor whose
-        ``input_resistance`` is finite, v_oc is high-pass filtered; None or an infinite R:
-        the ideal charge measurement.
+        ``input_resistance`` is finite, the ``v_oc`` output is high-pass filtered; None or
+        an infinite R: the ideal charge measurement.
+    outputs : sequence of str, default ("v_theta", "v_oc")
+        The plant's output names, in order (``plant.outputs``): the channels the noise and
+        the quantizers of ``options`` act on.
 
     Attributes
     ----------
@@ -393,18 +403,33 @@ class SampledLoop:
         substeps: int,
         min_step: float = 0.0,
         rig: RigSpec | None = None,
+        outputs: Sequence[str] = ("v_theta", "v_oc"),
     ) -> None:
         if not isinstance(options, LoopOptions):
             raise InputTypeError(f"loop must be a LoopOptions, got {type(options).__name__}")
         if options.delay > Ts * (1.0 + DELAY_ROUNDING):
             raise InputError(
-                f"loop.delay must be in [0, Ts = {Ts!r} s] (a longer delay is not modelled), "
+                f"loop.delay: must be in [0, Ts = {Ts!r} s] (a longer delay is not modelled), "
                 f"got {options.delay!r} s"
             )
+        outputs = tuple(outputs)
+        noise = options.noise_std
+        if noise is not None and len(noise) != len(outputs):
+            raise InputError(
+                f"loop.noise_std: must give one value per plant output {list(outputs)}, got "
+                f"{list(noise)}"
+            )
+        unknown = sorted(set(options.quantizers) - set(outputs))
+        if unknown:
+            raise InputError(
+                f"loop.quantizers: {unknown} are not outputs of the plant; expected some of "
+                f"{list(outputs)}"
+            )
         self.options = options
+        self.outputs = outputs
         pieces, self.applied_delay = sample_pieces(Ts, substeps, min(options.delay, Ts), min_step)
         tau = None
-        if rig is not None and rig.sensor is not None:
+        if rig is not None and rig.sensor is not None and SENSOR_OUTPUT in outputs:
             r = rig.sensor.input_resistance
             if math.isfinite(r):
                 tau = r * rig.sensor.capacitance
@@ -416,21 +441,24 @@ class SampledLoop:
                 for p in pieces
             )
         self.pieces = pieces
-        noise = options.noise_std
         self._noise = None if noise is None else np.array(noise)
-        self._quantizers = (options.v_theta_quantizer, options.v_oc_quantizer)
-        self._quantizes = any(q is not None for q in self._quantizers)
+        self._quantizers = tuple(
+            (i, options.quantizers[name]) for i, name in enumerate(outputs)
+            if name in options.quantizers
+        )  # fmt: skip
+        self._sensor = outputs.index(SENSOR_OUTPUT) if self.filters else -1
         self.is_ideal = options.is_ideal and tau is None
         self._m = 0.0
         self._v = 0.0
 
     def reset(self, signals: dict[str, float]) -> None:
         """Start the sensor electronics at the plant's reset state: ``m(0) = v_oc(0)``."""
-        self._v = self._m = float(signals["v_oc"])
+        if self.filters:
+            self._v = self._m = float(signals[SENSOR_OUTPUT])
 
     def after_step(self, piece: Piece, signals: dict[str, float]) -> None:
         """Advance the high-pass over a plant step that just ended (v_oc linear over it)."""
-        v = signals["v_oc"]
+        v = signals[SENSOR_OUTPUT]
         self._m = piece.decay * self._m + piece.gain * (v - self._v)
         self._v = v
 
@@ -440,18 +468,19 @@ class SampledLoop:
         return self._m
 
     def measure(self, signals: dict[str, float], rng: np.random.Generator) -> np.ndarray:
-        """What the controller reads at a sample instant: [v_theta, v_oc] (V), shape (2,).
+        """What the controller reads at a sample instant: one value per output, shape
+        (n_y,).
 
-        The sampled voltages (v_oc through the sensor electronics), plus noise drawn from
-        ``rng``, then quantized.
+        The sampled outputs (``v_oc`` through the sensor electronics), plus noise drawn
+        from ``rng``, then quantized.
         """
-        y = np.array([signals["v_theta"], self._m if self.filters else signals["v_oc"]])
+        y = np.array([signals[name] for name in self.outputs])
+        if self._sensor >= 0:
+            y[self._sensor] = self._m
         if self._noise is not None:
-            y = y + self._noise * rng.standard_normal(2)
-        if self._quantizes:
-            for i, q in enumerate(self._quantizers):
-                if q is not None:
-                    y[i] = q(float(y[i]))
+            y = y + self._noise * rng.standard_normal(y.size)
+        for i, q in self._quantizers:
+            y[i] = q(float(y[i]))
         return y
 
     def describe(self) -> dict[str, Any]:

@@ -25,7 +25,7 @@ from studies import build
 from studies.beam_drawing import with_beam_shape
 from studies.config import check_record_memory, normalise_config, whole_samples
 from studies.harness import OpenLoop, simulate
-from studies.metrics import METRIC_UNITS, positioning_metrics
+from studies.metrics import metric_units, positioning_metrics
 from studies.outdir import prepare_folder
 from studies.plant import Plant
 from studies.progress import Progress
@@ -309,7 +309,7 @@ def run_paper(
         "plants": list(plants),
         "table1": table,
         "metrics": metrics,
-        "metric_units": METRIC_UNITS,
+        "metric_units": metric_units(),
         "errors": {k: t.error for k, t in runs.items() if t.error is not None},
         "figures": figures,
         "paragraphs": _paragraphs(table, runs, metrics, setup, plants),

@@ -1,5 +1,7 @@
 """The stepping interface every plant implements (the reduced linear plant and the FEM truth).
 
+The paper's rig's signals and units: :data:`SIGNAL_UNITS`.
+
 Studies own the closed loop; a plant only advances under a held input and reports signals.
 """
 
@@ -25,10 +27,21 @@ SIGNAL_UNITS: dict[str, str] = {
 
 @runtime_checkable
 class Plant(Protocol):
-    """A simulated rig driven by u = [v_m, v_p] and measured as y = [v_theta, v_oc].
+    """A simulated rig: driven by the inputs it names, measured by the outputs it names.
+
+    The paper's rig, both in the FEM truth and the reduced process, is driven by
+    u = [v_m, v_p] and measured as y = [v_theta, v_oc]; the closed loop
+    (:func:`studies.harness.simulate`), its record (:class:`studies.trajectory.Trajectory`)
+    and the metrics take the number and the names of the inputs and outputs from the plant.
 
     Attributes
     ----------
+    inputs : tuple of str
+        Names of the inputs, in the order ``step`` takes them (keys of ``signals``:
+        the applied input), e.g. ``("v_m", "v_p")``.
+    outputs : tuple of str
+        Names of the measured outputs, in the order ``step`` returns them (keys of
+        ``signals``), e.g. ``("v_theta", "v_oc")``.
     time : float
         Simulation time since :meth:`reset`, s.
     signals : dict[str, float]
@@ -42,6 +55,8 @@ class Plant(Protocol):
         Steps since :meth:`reset` whose input was clipped.
     """
 
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
     time: float
     signals: dict[str, float]
     clipped: bool
@@ -52,11 +67,12 @@ class Plant(Protocol):
         ...
 
     def step(self, u: np.ndarray, dt: float) -> np.ndarray:
-        """Advance by ``dt`` (s) with ``u = [v_m, v_p]`` (V) held (zero-order hold).
+        """Advance by ``dt`` (s) with ``u`` (one value per name of ``inputs``) held
+        (zero-order hold).
 
         Returns
         -------
-        ndarray, shape (2,)
-            The measurement y = [v_theta, v_oc] at the end of the step, V.
+        ndarray, shape (len(outputs),)
+            The measurement at the end of the step, one value per name of ``outputs``.
         """
         ...

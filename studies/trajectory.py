@@ -5,22 +5,32 @@ non-decreasing times) and is read-only afterwards (a frozen dataclass holding re
 arrays; ``dataclasses.replace`` builds a new, checked one), so every reader (metrics,
 recordings, reports) can trust it.
 
-The controller's per-step record is stored under one schema, :data:`STEP_RECORD`: for
-each entry the attribute of the controller's step record (``mpc.MPCStep``) that
-:func:`studies.harness.simulate` copies at every sample, the trajectory array it goes to,
-its dtype and its per-sample dimensions. The harness, the validation, ``save``, ``load``
-and ``equals`` all read that one list.
+Two parts, as do-mpc splits ``Data`` and ``MPCData``:
+
+* **the loop's record**, the same for every controller: the plant's signals at every plant
+  step, and at every sample what the controller read (``measurement``, one column per
+  plant output, named in ``outputs``), what it commanded (``command``, one column per
+  plant input, ``inputs``) and the reference it was given; the beam shapes;
+* **the controller's own record** (``record``), whatever the controller declares in its
+  ``step_record`` (:class:`mpc.record.RecordField`: the MPC's predictions, plans and QP
+  statistics; the PI's error and integrator), one array per field with the sample index
+  first; empty for a controller that declares none.
 
 File format (``Trajectory.save``): one NumPy ``.npz`` archive (no pickles) holding every
-array under its attribute name (plant signals as ``signal/<name>``) and a JSON string
-``meta`` with the scalars and labels. ``Trajectory.load`` reads it back to an equal object.
+array under its attribute name (plant signals as ``signal/<name>``, the controller's record
+as ``record/<name>``) and a JSON string ``meta`` with the scalars, labels, the input and
+output names and the record's fields. ``Trajectory.load`` reads it back to an equal object;
+it also reads the files of format v1, which stored the MPC's record as top-level arrays.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import math
+import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,41 +38,20 @@ from typing import Any
 import numpy as np
 
 from fem_plant.errors import InputError, InputTypeError
+from mpc.record import RecordField
+from mpc.validation import is_real
 
-__all__ = ["STATUS_ATTR", "STEP_RECORD", "RecordField", "Trajectory"]
+__all__ = ["DEFAULT_INPUTS", "DEFAULT_OUTPUTS", "RecordField", "Trajectory"]
 
-_FORMAT = "flexlink-mpc trajectory v1"
-
-
-@dataclass(frozen=True)
-class RecordField:
-    """One entry of the controller's per-step record, as a trajectory stores it.
-
-    Attributes
-    ----------
-    attr : str
-        Attribute of the controller's step record (``controller.last``, an ``mpc.MPCStep``).
-    name : str
-        Attribute of :class:`Trajectory` (and key in its ``.npz`` file).
-    dtype : type
-        ``float``, ``int`` or ``bool``: the stored array's dtype.
-    dims : tuple of str
-        Names of the per-sample dimensions (``()`` for a scalar per sample); the stored
-        array has shape ``(K, *dims)``.
-    unit : str
-        Unit of the values.
-    """
-
-    attr: str
-    name: str
-    dtype: type
-    dims: tuple[str, ...]
-    unit: str
-
-
-#: The controller's step record as trajectories hold it: one array per entry, first axis
-#: the sample index k; absent (None) for controllers whose record lacks the attribute.
-STEP_RECORD: tuple[RecordField, ...] = (
+_FORMAT = "flexlink-mpc trajectory v2"
+_V1_FORMAT = "flexlink-mpc trajectory v1"
+#: The inputs and outputs of the paper's rig: u = [v_m, v_p], y = [v_theta, v_oc] (V).
+DEFAULT_INPUTS: tuple[str, ...] = ("v_m", "v_p")
+DEFAULT_OUTPUTS: tuple[str, ...] = ("v_theta", "v_oc")
+_DTYPES: dict[str, type] = {"float": float, "int": int, "bool": bool, "str": str}
+#: Format v1 kept the MPC's step record as top-level arrays, and every controller's status
+#: text as ``qp_status`` (empty strings for a controller without one).
+_V1_RECORD: tuple[RecordField, ...] = (
     RecordField("predicted_outputs", "predicted_outputs", float, ("p", "n_y"), "V"),
     RecordField("planned_inputs", "planned_inputs", float, ("m", "n_u"), "V"),
     RecordField("x_hat", "x_hat", float, ("n_x_hat",), "state units"),
@@ -70,10 +59,8 @@ STEP_RECORD: tuple[RecordField, ...] = (
     RecordField("solve_time_us", "qp_solve_time_us", float, (), "us"),
     RecordField("step_time_us", "step_time_us", float, (), "us"),
     RecordField("solved", "qp_solved", bool, (), ""),
+    RecordField("status", "qp_status", str, (), ""),
 )
-#: The step record's status text (one string per sample, "" without one).
-STATUS_ATTR = "status"
-
 _EMPTY_SHAPES = (0, 0, 2)
 
 
@@ -101,25 +88,20 @@ class Trajectory:
     sample_time : ndarray, shape (K,)
         Controller sample instants t_k = k Ts, s; finite and non-decreasing.
     measurement : ndarray, shape (K, n_y)
-        y = [v_theta, v_oc] read at t_k, V.
+        What the controller read at t_k, one column per name of ``outputs``, V.
     command : ndarray, shape (K, n_u)
-        u = [v_m, v_p] the controller output at t_k and held until t_{k+1}, V.
+        The controller's output at t_k, held until t_{k+1}, one column per name of
+        ``inputs``, V.
     reference : ndarray, shape (K, n_r)
         The reference given to the controller at t_k (its own output units).
-    qp_status : list[str], length K
-        Controller status per sample ("" for controllers without a QP; an empty list given
-        is read as "" for every sample).
-    predicted_outputs : ndarray, shape (K, p, n_y), optional
-        The MPC's predicted outputs y(t_k + j Ts), j = 1..p, made at t_k, V.
-    planned_inputs : ndarray, shape (K, m, n_u), optional
-        The MPC's planned inputs u(k..k+m-1), V.
-    x_hat : ndarray, shape (K, n_x_hat), optional
-        Estimated (augmented) state after the correction at t_k.
-    qp_iterations : ndarray of int64, shape (K,), optional
-        Solver iterations.
-    qp_solve_time_us, step_time_us : ndarray, shape (K,), optional
-        QP solve time and whole controller step time, us.
-    qp_solved : ndarray of bool, shape (K,), optional
+    inputs, outputs : tuple of str
+        The plant's input and output names, in column order (default the paper's rig:
+        ``("v_m", "v_p")`` and ``("v_theta", "v_oc")``).
+    record : dict[str, ndarray]
+        The controller's own per-step record: one array per field of ``record_fields``,
+        shape ``(K, *dims)`` in its dtype (``{}`` for a controller that declares none).
+    record_fields : tuple of RecordField
+        What ``record`` holds (the controller's ``step_record``).
     shape_time : ndarray, shape (S,)
         Times of the beam shapes, s; finite and non-decreasing.
     beam_shapes : ndarray, shape (S, n_points, 2)
@@ -135,10 +117,6 @@ class Trajectory:
     ------
     InputError
         Naming the attribute, its shape and the shape expected, when the arrays disagree.
-
-    Notes
-    -----
-    The optional controller arrays are those of :data:`STEP_RECORD`.
     """
 
     Ts: float
@@ -148,14 +126,10 @@ class Trajectory:
     measurement: np.ndarray
     command: np.ndarray
     reference: np.ndarray
-    qp_status: list[str] = field(default_factory=list)
-    predicted_outputs: np.ndarray | None = None
-    planned_inputs: np.ndarray | None = None
-    x_hat: np.ndarray | None = None
-    qp_iterations: np.ndarray | None = None
-    qp_solve_time_us: np.ndarray | None = None
-    step_time_us: np.ndarray | None = None
-    qp_solved: np.ndarray | None = None
+    inputs: tuple[str, ...] = DEFAULT_INPUTS
+    outputs: tuple[str, ...] = DEFAULT_OUTPUTS
+    record: Mapping[str, np.ndarray] = field(default_factory=dict)
+    record_fields: tuple[RecordField, ...] = ()
     shape_time: np.ndarray = field(default_factory=lambda: np.zeros(0))
     beam_shapes: np.ndarray = field(default_factory=lambda: np.zeros(_EMPTY_SHAPES))
     meta: dict[str, Any] = field(default_factory=dict)
@@ -164,7 +138,7 @@ class Trajectory:
     def __post_init__(self) -> None:
         put = object.__setattr__  # frozen: store the checked, read-only arrays
         Ts = self.Ts
-        if isinstance(Ts, bool) or not isinstance(Ts, int | float | np.floating):
+        if not is_real(Ts):
             raise InputTypeError(f"Ts must be a number of seconds, got {Ts!r}")
         if not (math.isfinite(Ts) and Ts > 0):
             raise InputError(f"Ts must be finite and > 0 s, got {Ts!r}")
@@ -182,18 +156,32 @@ class Trajectory:
         sample_time = _times("sample_time", self.sample_time)
         put(self, "sample_time", sample_time)
         k = sample_time.size
-        for name in ("measurement", "command", "reference"):
-            put(self, name, _array(name, getattr(self, name), float, (k, None)))
-        status = [str(s) for s in self.qp_status] or [""] * k
-        if len(status) != k:
+        for name in ("inputs", "outputs"):
+            put(self, name, _names(name, getattr(self, name)))
+        put(self, "measurement", _array("measurement", self.measurement, float, (k, None)))
+        put(self, "command", _array("command", self.command, float, (k, None)))
+        put(self, "reference", _array("reference", self.reference, float, (k, None)))
+        for name, columns in (("measurement", self.outputs), ("command", self.inputs)):
+            width = getattr(self, name).shape[1]
+            if k and width != len(columns):
+                raise InputError(
+                    f"{name} has {width} columns, expected {len(columns)} (one per name of "
+                    f"{'outputs' if name == 'measurement' else 'inputs'}: {list(columns)})"
+                )
+        put(self, "record_fields", _fields(self.record_fields))
+        if not isinstance(self.record, Mapping):
+            raise InputTypeError(f"record must be a dict of name -> array, got {self.record!r}")
+        names = [f.name for f in self.record_fields]
+        if set(self.record) != set(names):
             raise InputError(
-                f"qp_status has {len(status)} entries, expected {k} (one per sample_time)"
+                f"record holds {sorted(self.record)}, expected the record_fields {sorted(names)}"
             )
-        put(self, "qp_status", status)
-        for f in STEP_RECORD:
-            value = getattr(self, f.name)
-            if value is not None:
-                put(self, f.name, _array(f.name, value, f.dtype, (k, *f.dims)))
+        put(
+            self,
+            "record",
+            {f.name: _array(f.name, self.record[f.name], f.dtype, (k, *f.dims))
+             for f in self.record_fields},
+        )  # fmt: skip
         shape_time = _times("shape_time", self.shape_time)
         put(self, "shape_time", shape_time)
         s = shape_time.size
@@ -234,12 +222,19 @@ class Trajectory:
         """True when the run reached its full duration."""
         return self.error is None
 
+    def command_of(self, name: str) -> np.ndarray | None:
+        """The command column of input ``name`` (e.g. ``"v_m"``), V, shape (K,); None when
+        the plant has no such input."""
+        return self.command[:, self.inputs.index(name)] if name in self.inputs else None
+
+    def measurement_of(self, name: str) -> np.ndarray | None:
+        """The measurement column of output ``name`` (e.g. ``"v_oc"``), shape (K,); None
+        when the plant has no such output."""
+        return self.measurement[:, self.outputs.index(name)] if name in self.outputs else None
+
     # ------------------------------------------------------------------ persistence
-    def save(self, path: str | Path) -> Path:
-        """Write the run to ``path`` (``.npz`` appended if missing); return the path."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_suffix(path.suffix + ".npz")
+    def to_bytes(self) -> bytes:
+        """The run as the bytes of its ``.npz`` file (what :meth:`save` writes)."""
         arrays: dict[str, np.ndarray] = {
             "time": self.time,
             "sample_time": self.sample_time,
@@ -248,78 +243,137 @@ class Trajectory:
             "reference": self.reference,
             "shape_time": self.shape_time,
             "beam_shapes": self.beam_shapes,
-            "qp_status": np.array(self.qp_status, dtype=str),
         }
         for name, values in self.signals.items():
             arrays[f"signal/{name}"] = values
-        for f in STEP_RECORD:
-            value = getattr(self, f.name)
-            if value is not None:
-                arrays[f.name] = value
-        meta = {"format": _FORMAT, "Ts": self.Ts, "error": self.error, "meta": self.meta}
+        for name, values in self.record.items():
+            arrays[f"record/{name}"] = values
+        meta = {
+            "format": _FORMAT,
+            "Ts": self.Ts,
+            "error": self.error,
+            "meta": self.meta,
+            "inputs": list(self.inputs),
+            "outputs": list(self.outputs),
+            "record_fields": [
+                [f.attr, f.name, f.dtype.__name__, list(f.dims), f.unit] for f in self.record_fields
+            ],
+        }
         arrays["meta"] = np.array(json.dumps(meta))
+        buffer = io.BytesIO()
+        np.savez_compressed(buffer, **arrays)  # type: ignore[arg-type]
+        return buffer.getvalue()
+
+    def save(self, path: str | Path) -> Path:
+        """Write the run to ``path`` (``.npz`` appended if missing); return the path."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_suffix(path.suffix + ".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, **arrays)
+        path.write_bytes(self.to_bytes())
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
-        """Read a run written by :meth:`save`."""
-        with np.load(Path(path), allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            if meta.get("format") != _FORMAT:
-                raise InputError(f"{path} is not a flexlink-mpc trajectory file")
-            signals = {
-                key.split("/", 1)[1]: data[key] for key in data.files if key.startswith("signal/")
-            }
-            optional = {f.name: data[f.name] for f in STEP_RECORD if f.name in data.files}
-            return cls(
-                Ts=float(meta["Ts"]),
-                time=data["time"],
-                signals=signals,
-                sample_time=data["sample_time"],
-                measurement=data["measurement"],
-                command=data["command"],
-                reference=data["reference"],
-                qp_status=[str(s) for s in data["qp_status"]],
-                shape_time=data["shape_time"],
-                beam_shapes=data["beam_shapes"],
-                meta=meta["meta"],
-                error=meta["error"],
-                **optional,
+        """Read a run written by :meth:`save` (format v2, or v1 of earlier versions).
+
+        Raises
+        ------
+        FileNotFoundError
+            No file at ``path``.
+        InputError
+            Naming the file, when it is not a trajectory file (not a NumPy archive, a
+            truncated one, a pickled one, another archive, or one whose arrays disagree).
+        """
+        path = Path(path)
+        try:
+            data = path.read_bytes()
+        except IsADirectoryError:
+            raise InputError(f"{path} is a folder, not a trajectory file") from None
+        return cls._from_bytes(data, str(path))
+
+    @classmethod
+    def from_bytes(cls, data: bytes) -> Trajectory:
+        """A run from the bytes of its ``.npz`` file (:meth:`to_bytes`)."""
+        return cls._from_bytes(data, "trajectory bytes")
+
+    @classmethod
+    def _from_bytes(cls, blob: bytes, where: str) -> Trajectory:
+        try:
+            with np.load(io.BytesIO(blob), allow_pickle=False) as data:
+                return cls._read(data)
+        except InputError as err:
+            raise type(err)(f"{where} is not a valid flexlink-mpc trajectory: {err}") from None
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
+            reason = "pickled data, refused" if "allow_pickle" in str(err) else err
+            raise InputError(
+                f"{where} is not a flexlink-mpc trajectory file ({type(err).__name__}: "
+                f"{reason})"
+            ) from None
+
+    @classmethod
+    def _read(cls, data: Any) -> Trajectory:
+        if "meta" not in data.files:
+            raise InputError("no 'meta' in the archive")
+        meta = json.loads(str(data["meta"]))
+        fmt = meta.get("format") if isinstance(meta, dict) else meta
+        if fmt not in (_FORMAT, _V1_FORMAT):
+            raise InputError(f"unknown format {fmt!r}")
+        signals = {
+            key.split("/", 1)[1]: data[key] for key in data.files if key.startswith("signal/")
+        }
+        if meta["format"] == _FORMAT:
+            fields = tuple(
+                RecordField(attr, name, _DTYPES[dtype], tuple(dims), unit)
+                for attr, name, dtype, dims, unit in meta["record_fields"]
             )
+            record = {f.name: data[f"record/{f.name}"] for f in fields}
+            inputs, outputs = tuple(meta["inputs"]), tuple(meta["outputs"])
+        else:  # v1: the MPC's record at the top level; the paper rig's two inputs and outputs
+            fields = tuple(f for f in _V1_RECORD if f.name in data.files)
+            record = {f.name: data[f.name] for f in fields}
+            status = record.get("qp_status")
+            if status is not None and not any(str(s) for s in status):
+                fields = tuple(f for f in fields if f.name != "qp_status")  # no status text
+                del record["qp_status"]
+            inputs, outputs = DEFAULT_INPUTS, DEFAULT_OUTPUTS
+        return cls(
+            Ts=float(meta["Ts"]),
+            time=data["time"],
+            signals=signals,
+            sample_time=data["sample_time"],
+            measurement=data["measurement"],
+            command=data["command"],
+            reference=data["reference"],
+            inputs=inputs,
+            outputs=outputs,
+            record=record,
+            record_fields=fields,
+            shape_time=data["shape_time"],
+            beam_shapes=data["beam_shapes"],
+            meta=meta["meta"],
+            error=meta["error"],
+        )
 
     def equals(self, other: Trajectory) -> bool:
         """Exact equality of every array and label (for round-trip checks)."""
         if not isinstance(other, Trajectory):
             return False
-        if (self.Ts, self.meta, self.error, self.qp_status) != (
-            other.Ts,
-            other.meta,
-            other.error,
-            other.qp_status,
-        ):
-            return False
-        if self.signals.keys() != other.signals.keys():
+        mine = (self.Ts, self.meta, self.error, self.inputs, self.outputs, self.record_fields)
+        theirs = (other.Ts, other.meta, other.error, other.inputs, other.outputs,
+                  other.record_fields)  # fmt: skip
+        if mine != theirs or self.signals.keys() != other.signals.keys():
             return False
         pairs = [(self.signals[k], other.signals[k]) for k in self.signals]
+        pairs += [(self.record[k], other.record[k]) for k in self.record]
         for name in (
-            "time",
-            "sample_time",
-            "measurement",
-            "command",
-            "reference",
-            "shape_time",
+            "time", "sample_time", "measurement", "command", "reference", "shape_time",
             "beam_shapes",
-            *(f.name for f in STEP_RECORD),
-        ):
+        ):  # fmt: skip
             pairs.append((getattr(self, name), getattr(other, name)))
-        for a, b in pairs:
-            if (a is None) != (b is None):
-                return False
-            if a is not None and not np.array_equal(a, b, equal_nan=a.dtype.kind == "f"):
-                return False
-        return True
+        return all(
+            np.array_equal(a, b, equal_nan=a.dtype.kind == "f") for a, b in pairs
+        )
 
     def replace(self, **changes: Any) -> Trajectory:
         """A copy with ``changes`` (attribute -> value), checked again."""
@@ -333,6 +387,26 @@ def _read_only(array: np.ndarray) -> np.ndarray:
     return view
 
 
+def _names(name: str, value: Any) -> tuple[str, ...]:
+    names = tuple(value) if isinstance(value, list | tuple) else None
+    distinct = bool(names) and len(set(names or ())) == len(names or ())
+    if not names or not distinct or not all(isinstance(n, str) and n for n in names):
+        raise InputError(f"{name} must be distinct non-empty signal names, got {value!r}")
+    return names
+
+
+def _fields(value: Any) -> tuple[RecordField, ...]:
+    fields = tuple(value) if isinstance(value, list | tuple) else None
+    if fields is None or not all(isinstance(f, RecordField) for f in fields):
+        raise InputTypeError(f"record_fields must be a tuple of RecordField, got {value!r}")
+    for f in fields:
+        if f.dtype not in _DTYPES.values():
+            raise InputError(f"record field {f.name!r}: dtype must be one of {list(_DTYPES)}")
+    if len({f.name for f in fields}) < len(fields):
+        raise InputError(f"record_fields name a field twice: {[f.name for f in fields]}")
+    return fields
+
+
 def _array(name: str, value: Any, dtype: type, shape: tuple[Any, ...]) -> np.ndarray:
     """``value`` as a read-only array of ``dtype``; ``shape`` entries: int (exact), None (any
     size) or a dimension name (any size >= 1)."""
@@ -340,7 +414,8 @@ def _array(name: str, value: Any, dtype: type, shape: tuple[Any, ...]) -> np.nda
         array = np.asarray(value, dtype=dtype)
     except (TypeError, ValueError) as err:
         raise InputError(f"{name}: not an array of {dtype.__name__}: {err}") from None
-    if dtype is not float and np.issubdtype(np.asarray(value).dtype, np.floating):
+    exact = dtype is not float and dtype is not str
+    if exact and np.issubdtype(np.asarray(value).dtype, np.floating):
         if not np.array_equal(array, np.asarray(value)):
             raise InputError(f"{name}: holds non-{dtype.__name__} values")
     ok = array.ndim == len(shape) and all(

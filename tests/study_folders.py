@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from studies.metrics import METRIC_UNITS
+from studies.metrics import metric_units
 from studies.mismatch import StudySpec, run_case
 
 CODE = "testfolder00"
@@ -71,8 +71,8 @@ def run_folder(
 
 
 def full_metrics(**values: float) -> dict[str, Any]:
-    """A full metrics dict (every key of METRIC_UNITS) with some values set."""
-    out: dict[str, Any] = {key: 1.0 for key in METRIC_UNITS}
+    """A full metrics dict (every registered metric) with some values set."""
+    out: dict[str, Any] = {key: 1.0 for key in metric_units()}
     out.update(bound_violations=0, clip_count=0, solver_failures=0, completed=True)
     out.update(values)
     return out

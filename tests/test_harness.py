@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from fem_plant.rig import RigSpec
+from mpc import LinearMPC
 from reduced_model import AssumedModesModel, LinearPlant
 from studies.harness import OpenLoop, simulate
 from studies.trajectory import Trajectory
@@ -13,6 +14,9 @@ from studies.trajectory import Trajectory
 
 class _LoggingPlant:
     """A plant whose v_theta is its own time and v_oc the last v_m it was given."""
+
+    inputs = ("v_m", "v_p")
+    outputs = ("v_theta", "v_oc")
 
     def __init__(self, fail_at: float | None = None) -> None:
         self.fail_at = fail_at
@@ -178,16 +182,22 @@ def test_round_trip_with_controller_records(tmp_path) -> None:
         measurement=rng.normal(size=(3, 2)),
         command=rng.normal(size=(3, 2)),
         reference=rng.normal(size=(3, 2)),
-        qp_status=["solved", "solved", "max iterations"],
-        predicted_outputs=rng.normal(size=(3, 70, 2)),
-        qp_solve_time_us=rng.normal(size=3),
-        qp_solved=np.array([True, True, False]),
+        record={
+            "qp_status": ["solved", "solved", "max iterations"],
+            "predicted_outputs": rng.normal(size=(3, 70, 2)),
+            "qp_solve_time_us": rng.normal(size=3),
+            "qp_solved": np.array([True, True, False]),
+        },
+        record_fields=tuple(
+            f for f in LinearMPC.step_record
+            if f.name in ("qp_status", "predicted_outputs", "qp_solve_time_us", "qp_solved")
+        ),
         meta={"plant": "fem", "set_point_rad": 0.99},
         error="plant failed",
     )
     loaded = Trajectory.load(traj.save(tmp_path / "r.npz"))
     assert loaded.equals(traj)
-    assert loaded.qp_solved.dtype == bool and loaded.planned_inputs is None
+    assert loaded.record["qp_solved"].dtype == bool and "planned_inputs" not in loaded.record
     other = Trajectory.load(traj.save(tmp_path / "s.npz"))
     shifted = other.command.copy()
     shifted[0, 0] += 1.0

@@ -19,7 +19,7 @@ def test_controller_sample_time_must_match(paper_rig):
     mpc = LinearMPC(AssumedModesModel(paper_rig, 1).discretize(0.01), p=20, m=3)
     plant.step([10.0, 0.0], 0.01)
     with pytest.raises(
-        ValueError, match=r"^Ts must equal the controller's own sample time 0\.01 s.*got 0\.05"
+        ValueError, match=r"^Ts: must equal the controller's own sample time 0\.01 s.*got 0\.05"
     ):
         simulate(plant, mpc, [0.1, 0.0], duration=1.0, Ts=0.05)
     assert plant.time == pytest.approx(0.01)  # nothing ran, not even the reset

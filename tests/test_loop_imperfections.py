@@ -250,11 +250,11 @@ def test_the_imperfections_study_s_failing_delay_completes_in_closed_loop() -> N
 
 def test_delay_must_be_within_one_sample() -> None:
     plant = LinearPlant(AssumedModesModel(RigSpec.paper(), 1))
-    with pytest.raises(InputError, match=r"^loop\.delay must be in \[0, Ts = 0\.01 s\]"):
+    with pytest.raises(InputError, match=r"^loop\.delay: must be in \[0, Ts = 0\.01 s\]"):
         simulate(plant, _open_loop(np.zeros((1, 2))), [0, 0], 0.1, TS, loop=LoopOptions(0.02))
-    with pytest.raises(InputError, match=r"^delay must be a non-negative"):
+    with pytest.raises(InputError, match=r"^delay: must be a non-negative"):
         LoopOptions(delay=-1e-3)
-    with pytest.raises(InputError, match=r"^delay must be a real number"):
+    with pytest.raises(InputError, match=r"^delay: must be a real number"):
         LoopOptions(delay="1 ms")
 
 
@@ -299,7 +299,7 @@ def test_the_loop_quantizes_after_the_noise_as_an_adc() -> None:
     qt, qs = Quantizer.from_bits(12, -2.0, 2.0), Quantizer(step=5e-5)
     runs = [
         simulate(LinearPlant(model), _open_loop(u), [0, 0], 0.5, TS, loop=opts, seed=3)
-        for opts in (noise, noise.replace(v_theta_quantizer=qt, v_oc_quantizer=qs))
+        for opts in (noise, noise.replace(quantizers={"v_theta": qt, "v_oc": qs}))
     ]
     np.testing.assert_array_equal(runs[1].measurement[:, 0], qt(runs[0].measurement[:, 0]))
     np.testing.assert_array_equal(runs[1].measurement[:, 1], qs(runs[0].measurement[:, 1]))
@@ -312,7 +312,7 @@ def test_the_loop_quantizes_after_the_noise_as_an_adc() -> None:
         [0, 0],
         0.5,
         TS,
-        loop=LoopOptions(v_theta_quantizer=qt, v_oc_quantizer=qs),
+        loop=LoopOptions(quantizers={"v_theta": qt, "v_oc": qs}),
     )
     err_t = clean.measurement[:, 0] - clean.signals["v_theta"][:-1]
     err_s = clean.measurement[:, 1] - clean.signals["v_oc"][:-1]
@@ -321,25 +321,26 @@ def test_the_loop_quantizes_after_the_noise_as_an_adc() -> None:
     # Saturation in the loop: a range of +-0.1 V holds the encoder at its top level.
     sat = Quantizer.from_bits(8, -0.1, 0.1)
     run = simulate(
-        LinearPlant(model), _open_loop(u), [0, 0], 0.5, TS, loop=LoopOptions(v_theta_quantizer=sat)
+        LinearPlant(model), _open_loop(u), [0, 0], 0.5, TS,
+        loop=LoopOptions(quantizers={"v_theta": sat}),
     )
     assert run.signals["v_theta"][-2] > 0.1 and run.measurement[-1, 0] == sat.highest_level
 
 
 def test_quantizer_input_errors() -> None:
     for kwargs, match in [
-        ({"step": 0.0}, "^step must be a positive"),
-        ({"step": math.nan}, "^step must be a positive"),
-        ({"step": 1e-3, "lower": 1.0, "upper": 0.0}, "^upper must be at least lower"),
-        ({"step": 1e-3, "lower": math.inf}, "^lower must be"),
-        ({"step": True}, "^step must be a real number"),
+        ({"step": 0.0}, "^step: must be a positive"),
+        ({"step": math.nan}, "^step: must be a positive"),
+        ({"step": 1e-3, "lower": 1.0, "upper": 0.0}, "^upper: must be at least lower"),
+        ({"step": 1e-3, "lower": math.inf}, "^lower: must be"),
+        ({"step": True}, "^step: must be a real number"),
     ]:
         with pytest.raises(InputError, match=match):
             Quantizer(**kwargs)
     for bits in (0, 33, 2.5, True):
-        with pytest.raises(InputError, match=r"^bits must be"):
+        with pytest.raises(InputError, match=r"^bits: must be"):
             Quantizer.from_bits(bits, -1.0, 1.0)
-    with pytest.raises(InputError, match=r"^range must be"):
+    with pytest.raises(InputError, match=r"^range: must be"):
         Quantizer.from_bits(12, 1.0, -1.0)
 
 
@@ -347,22 +348,22 @@ def test_loop_options_round_trip_through_plain_dicts_and_name_bad_keys() -> None
     opts = LoopOptions(
         delay=0.004,
         noise_std=(1e-4, 2e-5),
-        v_theta_quantizer=Quantizer.from_bits(16, -10.0, 10.0),
-        v_oc_quantizer=Quantizer(step=1e-5),
+        quantizers={"v_theta": Quantizer.from_bits(16, -10.0, 10.0), "v_oc": Quantizer(step=1e-5)},
     )
     assert LoopOptions.from_dict(opts.to_dict()) == opts
     assert LoopOptions().to_dict() == {} and LoopOptions().is_ideal and not opts.is_ideal
     assert LoopOptions.from_dict(
-        {"v_theta_quantizer": {"bits": 16, "range": [-10, 10]}}
-    ).v_theta_quantizer == Quantizer.from_bits(16, -10.0, 10.0)
+        {"quantizers": {"v_theta": {"bits": 16, "range": [-10, 10]}}}
+    ).quantizers == {"v_theta": Quantizer.from_bits(16, -10.0, 10.0)}
     assert pickle.loads(pickle.dumps(opts)) == opts  # a process pool ships it
-    assert pickle.loads(pickle.dumps(opts)).v_theta_quantizer(0.3) == opts.v_theta_quantizer(0.3)
+    shipped = pickle.loads(pickle.dumps(opts)).quantizers["v_theta"]
+    assert shipped(0.3) == opts.quantizers["v_theta"](0.3)
     for data, match in [
         ({"dealy": 0.0}, r"^loop\.dealy: unknown key"),
-        ({"delay": -1.0}, r"^loop\.delay must be"),
-        ({"noise_std": [1.0]}, r"^loop\.noise_std must be 2"),
-        ({"v_oc_quantizer": {"bits": 12}}, r"^loop\.v_oc_quantizer: must give step"),
-        ({"v_oc_quantizer": {"step": -1.0}}, r"^loop\.v_oc_quantizer\.step must be"),
+        ({"delay": -1.0}, r"^loop\.delay: must be"),
+        ({"noise_std": [-1.0]}, r"^loop\.noise_std: must be one non-negative number per output"),
+        ({"quantizers": {"v_oc": {"bits": 12}}}, r"^loop\.quantizers\.v_oc: must give step"),
+        ({"quantizers": {"v_oc": {"step": -1.0}}}, r"^loop\.quantizers\.v_oc\.step: must be"),
     ]:
         with pytest.raises(InputError, match=match):
             LoopOptions.from_dict(data)
@@ -370,7 +371,7 @@ def test_loop_options_round_trip_through_plain_dicts_and_name_bad_keys() -> None
 
 def test_noise_is_given_once() -> None:
     plant = LinearPlant(AssumedModesModel(RigSpec.paper(), 1))
-    with pytest.raises(InputError, match=r"^noise_std is given twice"):
+    with pytest.raises(InputError, match=r"^noise_std: is given twice"):
         simulate(
             plant,
             _open_loop(np.zeros((1, 2))),
@@ -400,6 +401,9 @@ def test_noise_through_the_options_is_the_noise_argument() -> None:
 # ---------------------------------------------------------------------- I7: electronics
 class _SinePlant:
     """v_oc = amplitude * sin(omega t) exactly at every step; everything else 0."""
+
+    inputs = ("v_m", "v_p")
+    outputs = ("v_theta", "v_oc")
 
     def __init__(self, rig: RigSpec, omega: float, amplitude: float = 1e-3) -> None:
         self.rig, self.omega, self.amplitude = rig, omega, amplitude

@@ -8,8 +8,16 @@ import numpy as np
 import pytest
 
 from fem_plant.rig import RigSpec
-from studies.metrics import METRIC_UNITS, positioning_metrics
+from mpc import LinearMPC
+from studies.metrics import metric_units, positioning_metrics
 from studies.trajectory import Trajectory
+
+RECORD = {f.name: f for f in LinearMPC.step_record}
+
+
+def _mpc_record(**arrays) -> dict:
+    """The ``record``/``record_fields`` of a trajectory whose controller recorded ``arrays``."""
+    return {"record": arrays, "record_fields": tuple(RECORD[name] for name in arrays)}
 
 
 def _traj(t: np.ndarray, theta: np.ndarray, tip: np.ndarray, command=None, **kw) -> Trajectory:
@@ -42,7 +50,7 @@ def test_first_order_step() -> None:
     assert m["steady_state_error_rad"] == pytest.approx(
         -r * np.mean(np.exp(-t[t >= 4.0] / tau)), rel=1e-3
     )
-    assert set(m) == set(METRIC_UNITS)
+    assert set(m) == set(metric_units())
 
 
 def test_second_order_overshoot_and_negative_move() -> None:
@@ -91,8 +99,7 @@ def test_commands_effort_violations_and_qp_stats() -> None:
         np.ones_like(t),
         0 * t,
         command=u,
-        qp_solve_time_us=np.arange(100.0),
-        qp_solved=np.arange(100) != 5,
+        **_mpc_record(qp_solve_time_us=np.arange(100.0), qp_solved=np.arange(100) != 5),
     )
     traj.meta["clip_count"] = 3
     m = positioning_metrics(traj, 1.0, LIMITS)
@@ -141,11 +148,11 @@ def test_v_oc_prediction_error_is_the_one_step_ahead_error() -> None:
         measurement=np.column_stack([np.zeros(n), truth]),
         command=np.zeros((n, 2)),
         reference=np.zeros((n, 2)),
-        predicted_outputs=pred,
+        **_mpc_record(predicted_outputs=pred),
     )
     m = positioning_metrics(traj, 1.0, LIMITS)
     assert m["v_oc_prediction_mean_V"] == pytest.approx(bias + ripple / (n - 1), rel=1e-9)
     assert m["v_oc_prediction_rms_V"] == pytest.approx(np.sqrt(np.mean(errors**2)), rel=1e-9)
     # Without predictions (the PI): NaN, not 0.
-    plain = positioning_metrics(traj.replace(predicted_outputs=None), 1.0, LIMITS)
+    plain = positioning_metrics(traj.replace(record={}, record_fields=()), 1.0, LIMITS)
     assert math.isnan(plain["v_oc_prediction_mean_V"])

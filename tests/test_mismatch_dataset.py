@@ -22,7 +22,7 @@ from study_folders import CODE, fabricated_folder, full_metrics, run_folder
 
 import studies.mismatch.case
 from fem_plant.errors import RunError
-from studies.metrics import METRIC_UNITS
+from studies.metrics import metric_units
 from studies.mismatch import (
     PARAMETER_ERRORS,
     STATUSES,
@@ -82,7 +82,7 @@ def test_columns_in_order(study):
     assert list(table.columns[:5]) == FIRST
     assert list(table.columns[5:7]) == [SENSOR, KU], "the varied keys first"
     assert list(table.columns[-3:]) == LAST
-    metrics = list(METRIC_UNITS)
+    metrics = list(metric_units())
     start = list(table.columns).index(metrics[0])
     assert list(table.columns[start : start + len(metrics)]) == metrics
     config_columns = list(table.columns[5:start])
@@ -107,7 +107,7 @@ def test_dtypes(study):
         assert dtypes[name] == np.float64, name
     for name in ("predictor.n_modes", "controller.p", "process_modes", "manoeuvre.seed"):
         assert dtypes[name] == "Int64", name
-    for name, unit in METRIC_UNITS.items():
+    for name, unit in metric_units().items():
         expected = {"count": "Int64", "bool": "boolean"}.get(unit, np.float64)
         assert dtypes[name] == expected, name
     # A list-valued key is JSON text; a key that is None everywhere is object.
@@ -129,7 +129,7 @@ def test_values_equal_the_case_files(study):
         errors = data["config"]["predictor"]["errors"]
         for key in (SENSOR, KU):
             assert row[key] == errors.get(key.rsplit(".", 1)[1], 0.0)
-        for name in METRIC_UNITS:
+        for name in metric_units():
             value = (data["metrics"] or {}).get(name)
             if value is None or (isinstance(value, float) and math.isnan(value)):
                 assert pd.isna(row[name]), (cid, name)
@@ -149,7 +149,7 @@ def test_failed_and_unstable_cases(study):
         == "RunError: plant failed during sample 3 (t = 0.03 s): injected for the test"
     )
     assert (failed[SENSOR], failed[KU]) == (1.0, 9.0)
-    assert all(pd.isna(failed[m]) for m in METRIC_UNITS), "a failed case has no metrics"
+    assert all(pd.isna(failed[m]) for m in metric_units()), "a failed case has no metrics"
     unstable = table[table.status == "unstable"].iloc[0]
     assert (unstable[SENSOR], unstable[KU]) == (-0.9, 9.0)
     assert "diverged" in unstable["reason"] and math.isfinite(unstable["peak_tip_deflection_m"])

@@ -22,6 +22,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from fem_plant.rig import RigSpec
+from mpc import LinearMPC
 from studies.beam_drawing import arc_length, film_lines, points_along, to_hub_frame
 from studies.recording import (
     SERIES,
@@ -75,9 +76,15 @@ def _trajectory(
     j = np.arange(1, HORIZON + 1)[None, :, None]
     ch = np.arange(2)[None, None, :]
     extra: dict = {}
-    if controller:
-        extra["predicted_outputs"] = 0.01 * k + 0.1 * j + 0.5 * ch
-        extra["qp_solve_time_us"] = 50.0 + np.arange(n_samples) % 7
+    if controller:  # the MPC's record: its predictions, QP times and status
+        fields = {f.name: f for f in LinearMPC.step_record}
+        record = {
+            "predicted_outputs": 0.01 * k + 0.1 * j + 0.5 * ch,
+            "qp_solve_time_us": 50.0 + np.arange(n_samples) % 7,
+            "qp_status": ["solved"] * n_samples,
+        }
+        extra["record"] = record
+        extra["record_fields"] = tuple(fields[name] for name in record)
     if shapes:
         shape_time = time[:: 2 * SUBSTEPS]
         extra["shape_time"] = shape_time
@@ -95,7 +102,6 @@ def _trajectory(
         measurement=np.zeros((n_samples, 2)),
         command=np.zeros((n_samples, 2)),
         reference=np.tile([rig.hub.encoder_gain * SET_POINT, 0.0], (n_samples, 1)),
-        qp_status=["solved"] * n_samples if controller else [""] * n_samples,
         **extra,
     )
     return traj
@@ -227,7 +233,7 @@ def test_qp_solve_time_at_the_samples(dataset, runs):
     traj = runs["fem/mpc"]
     t, values = _scalars(dataset, "/qp_solve_time/fem/mpc")
     np.testing.assert_array_equal(t, _ns(traj.sample_time))
-    np.testing.assert_array_equal(values, traj.qp_solve_time_us)
+    np.testing.assert_array_equal(values, traj.record["qp_solve_time_us"])
 
 
 def test_runs_without_shapes_predictions_or_qp_are_skipped(dataset):
@@ -436,7 +442,7 @@ def test_predicted_theta_strips(dataset, runs, rig):
     pts = np.stack(strips)
     assert pts.shape == (len(traj.sample_time), HORIZON, 2)
     t_expected = traj.sample_time[:, None] + TS * np.arange(1, HORIZON + 1)
-    theta_expected = np.degrees(traj.predicted_outputs[:, :, 0] / rig.hub.encoder_gain)
+    theta_expected = np.degrees(traj.record["predicted_outputs"][:, :, 0] / rig.hub.encoder_gain)
     np.testing.assert_allclose(pts[..., 0], t_expected, **F32)
     np.testing.assert_allclose(pts[..., 1], theta_expected, **F32)
 
@@ -445,7 +451,7 @@ def test_predicted_v_oc_strips_in_millivolts(dataset, runs):
     traj = runs["fem/mpc"]
     _, strips = _strips(dataset, "/prediction/v_oc/fem/mpc/predicted")
     np.testing.assert_allclose(
-        np.stack(strips)[..., 1], 1e3 * traj.predicted_outputs[:, :, 1], **F32
+        np.stack(strips)[..., 1], 1e3 * traj.record["predicted_outputs"][:, :, 1], **F32
     )
 
 
@@ -459,7 +465,7 @@ def test_prediction_error_j_steps_ahead(dataset, runs, rig, j):
     k = np.arange(len(traj.sample_time))
     k = k[(k + j) * SUBSTEPS < len(traj.time)]
     np.testing.assert_array_equal(t, _ns(traj.sample_time[k] + j * TS))
-    predicted = np.degrees(traj.predicted_outputs[k, j - 1, 0] / rig.hub.encoder_gain)
+    predicted = np.degrees(traj.record["predicted_outputs"][k, j - 1, 0] / rig.hub.encoder_gain)
     actual = np.degrees(traj.theta[(k + j) * SUBSTEPS])
     np.testing.assert_allclose(err, predicted - actual, rtol=1e-9, atol=1e-9)
     names = _static(dataset, f"/prediction_error/theta/fem/mpc/j{j}", "SeriesLines:names")
@@ -483,7 +489,7 @@ def test_prediction_plot_box_holds_the_data(dataset, runs, rig):
     translation = _static(dataset, "/prediction/theta/fem/mpc", "Transform3D:translation")[0]
     scale = _static(dataset, "/prediction/theta/fem/mpc", "Transform3D:scale")[0]
     traj = runs["fem/mpc"]
-    pred = np.degrees(traj.predicted_outputs[:, :, 0] / rig.hub.encoder_gain)
+    pred = np.degrees(traj.record["predicted_outputs"][:, :, 0] / rig.hub.encoder_gain)
     t_pred = traj.sample_time[:, None] + TS * np.arange(1, HORIZON + 1)
     t = np.concatenate([t_pred.ravel(), traj.time])
     y = np.concatenate([pred.ravel(), np.degrees(traj.theta)])
@@ -762,9 +768,11 @@ def _broken(runs, rig, change: str) -> dict[str, Trajectory]:
     elif change == "missing signal":
         good = good.replace(signals={k: v for k, v in good.signals.items() if k != "v_oc"})
     elif change == "qp length":
-        good = good.replace(qp_solve_time_us=good.qp_solve_time_us[:-2])
+        record = dict(good.record, qp_solve_time_us=good.record["qp_solve_time_us"][:-2])
+        good = good.replace(record=record)
     elif change == "prediction shape":
-        good = good.replace(predicted_outputs=good.predicted_outputs[:, :, 0])
+        record = dict(good.record, predicted_outputs=good.record["predicted_outputs"][:, :, 0])
+        good = good.replace(record=record)
     elif change == "shape times":
         good = good.replace(shape_time=good.shape_time[:-1])
     elif change == "shape dims":

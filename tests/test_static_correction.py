@@ -255,7 +255,7 @@ def test_corrected_predictor_on_the_fem_predicts_the_sensor_better(paper_rig):
             FemPlant(paper_rig), mpc, [paper_rig.hub.encoder_gain * set_point, 0.0], 5.0, 0.01
         )
         assert run.error is None
-        err = run.predicted_outputs[:-1, 0, 1] - run.measurement[1:, 1]
+        err = run.record["predicted_outputs"][:-1, 0, 1] - run.measurement[1:, 1]
         results[corrected] = (
             np.sqrt(np.mean(err**2)),
             positioning_metrics(run, set_point, amp)["residual_vibration_m"],

@@ -103,8 +103,10 @@ def test_loop_options_of_a_configuration() -> None:
     assert loop_options(config) == LoopOptions(
         delay=0.004,
         noise_std=(1e-4, 0.0),
-        v_theta_quantizer=Quantizer.from_bits(12, -10.0, 10.0),
-        v_oc_quantizer=Quantizer.from_bits(16, -1.0, 1.0),
+        quantizers={
+            "v_theta": Quantizer.from_bits(12, -10.0, 10.0),
+            "v_oc": Quantizer.from_bits(16, -1.0, 1.0),
+        },
     )
     assert loop_options(normalise_config({})).is_ideal
 
@@ -131,8 +133,10 @@ def test_configured_loop_equals_the_direct_call_bit_for_bit() -> None:
         loop=LoopOptions(
             delay=0.0037,
             noise_std=(1e-3, 1e-4),
-            v_theta_quantizer=Quantizer.from_bits(10, -10.0, 10.0),
-            v_oc_quantizer=Quantizer.from_bits(14, -0.1, 0.1),
+            quantizers={
+                "v_theta": Quantizer.from_bits(10, -10.0, 10.0),
+                "v_oc": Quantizer.from_bits(14, -0.1, 0.1),
+            },
         ),
     )
     assert configured.error is None and direct.error is None

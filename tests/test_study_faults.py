@@ -237,7 +237,7 @@ def test_every_case_saves_its_trajectory_beside_its_result(tmp_path) -> None:
         traj = Trajectory.load(out / "cases" / stored["trajectory"])
         peak = float(np.max(np.abs(traj.tip_deflection)))
         assert peak == stored["metrics"]["peak_tip_deflection_m"]  # the run the metrics are of
-        assert traj.predicted_outputs is not None and traj.time[-1] == pytest.approx(2.0)
+        assert "predicted_outputs" in traj.record and traj.time[-1] == pytest.approx(2.0)
     other = tmp_path / "without"
     run_study(spec, other, workers=1, progress=False, save_trajectories=False)
     assert not list((other / "cases").glob("*.npz"))

@@ -15,7 +15,7 @@ nominal case, labelled so, or whose configuration is the base's), ``status``
 (categorical: ``ok`` / ``unstable`` / ``failed``), ``reason`` (str, missing when ok);
 every configuration key as a dotted name (``predictor.errors.bending_stiffness``,
 ``manoeuvre.duration``, ``truth.hub.inertia``, ...), the study's varied keys first; every
-metric of :data:`studies.metrics.METRIC_UNITS` (units there and in docs/studies.md);
+metric of :data:`studies.metrics.METRICS` (units there and in docs/studies.md);
 ``part`` (str: ``grid``, the nominal or a grid point at the base; ``sweep``, a level of
 one sweep axis; ``monte_carlo``, a draw) and ``sweep_key`` (str: the sweep axis of a
 ``sweep`` case, its dotted key or the named axis; missing otherwise), both derived from
@@ -62,7 +62,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from fem_plant.errors import InputError
-from studies.metrics import METRIC_UNITS
+from studies.metrics import METRICS
 from studies.mismatch.case import PARAMETER_ERRORS
 
 __all__ = [
@@ -352,9 +352,6 @@ def _column(values: list[Any], dtype: Any = None) -> pd.Series:
     return pd.Series(values, dtype=dtype)
 
 
-_METRIC_DTYPES = {"count": "Int64", "bool": "boolean"}
-
-
 def _table(records: list[dict[str, Any]], study: dict[str, Any]) -> pd.DataFrame:
     base_row = flat_config(study["base"])
     configs = [flat_config(r["config"]) for r in records]
@@ -363,8 +360,8 @@ def _table(records: list[dict[str, Any]], study: dict[str, Any]) -> pd.DataFrame
     extra = sorted({k for c in configs for k in c} - seen)
     config_keys = [*keys, *extra]
     metrics = [r.get("metrics") or {} for r in records]
-    metric_names = list(METRIC_UNITS)
-    metric_names += sorted({k for m in metrics for k in m} - set(METRIC_UNITS))
+    metric_names = METRICS.names()
+    metric_names += sorted({k for m in metrics for k in m} - set(metric_names))
     columns: dict[str, pd.Series] = {
         "case_id": _column([r["case_id"] for r in records], "str"),
         "label": _column([str(r.get("label") or r["case_id"]) for r in records], "str"),
@@ -377,9 +374,8 @@ def _table(records: list[dict[str, Any]], study: dict[str, Any]) -> pd.DataFrame
     for key in config_keys:
         columns[key] = _column([c.get(key) for c in configs])
     for name in metric_names:
-        dtype = _METRIC_DTYPES.get(METRIC_UNITS.get(name, ""), "float64")
-        if name not in METRIC_UNITS:
-            dtype = None
+        entry = METRICS.get(name)
+        dtype = entry.dtype if entry is not None else None
         columns[name] = _column([m.get(name) for m in metrics], dtype)
     columns["wall_time_s"] = _column([r.get("wall_time_s") for r in records], "float64")
     columns["trajectory"] = _column(

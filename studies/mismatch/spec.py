@@ -104,7 +104,7 @@ from studies.config import (
     normalise_config,
     set_key,
 )
-from studies.metrics import METRIC_UNITS
+from studies.metrics import METRICS
 
 __all__ = [
     "COMBINATIONS_CHECKED",
@@ -141,7 +141,6 @@ DISTRIBUTIONS: dict[str, tuple[set[str], set[str]]] = {
     "log_uniform": ({"low", "high"}, set()),
     "choice": ({"values"}, set()),
 }
-_DEFAULT_METRICS = ("settling_time_s", "residual_vibration_m", "peak_tip_deflection_m")
 # Keys whose values are built (controller and predictor model), not only normalised.
 _BUILT_KEYS = ("controller.", "predictor.n_modes", "predictor.coupling", "predictor.damping")
 # Groups of keys that constrain each other (see the module docstring).
@@ -219,7 +218,7 @@ class StudySpec:
     grid: dict[str, list[Any]] = field(default_factory=dict)
     sweep: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
     monte_carlo: dict[str, Any] = field(default_factory=dict)
-    metrics: tuple[str, ...] = _DEFAULT_METRICS
+    metrics: tuple[str, ...] = ()
     scheduler: str | None = None
     notes: tuple[str, ...] = ()
     _samples: list[list[Any]] | None = field(default=None, repr=False)
@@ -577,15 +576,16 @@ def study_from_dict(
     for key in report:
         if key != "metrics":
             raise InputError(f"report.{key}: unknown key; expected 'metrics'")
-    metrics = report.get("metrics", list(_DEFAULT_METRICS))
+    metrics = report.get("metrics", list(METRICS.by_role("report_default")))
     if not isinstance(metrics, list) or not metrics:
         raise InputError(
             f"report.metrics: must be a non-empty list of metric names, got {metrics!r}"
         )
     for metric in metrics:
-        if metric not in METRIC_UNITS:
+        if metric not in METRICS:
             raise InputError(
-                f"report.metrics: unknown metric {metric!r}; expected one of {sorted(METRIC_UNITS)}"
+                f"report.metrics: unknown metric {metric!r}; expected one of "
+                f"{sorted(METRICS.names())}"
             )
 
     # ---- the case count from the axes' lengths, before anything is checked or built

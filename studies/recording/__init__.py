@@ -77,13 +77,12 @@ from studies.recording.session import (
     viewer_sinks,
     write_recording,
 )
-from studies.recording.study_stream import STUDY_METRICS, StudyStream
+from studies.recording.study_stream import StudyStream
 
 __all__ = [
     "REFERENCE_WINDOW",
     "SERIES",
     "SIM_TIME",
-    "STUDY_METRICS",
     "RecordingSession",
     "RunInfo",
     "SeriesSpec",

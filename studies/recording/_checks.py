@@ -9,15 +9,12 @@ from urllib.parse import urlsplit
 import numpy as np
 
 from fem_plant.errors import InputError, InputTypeError
+from mpc.validation import is_real
 from studies.recording._runs import check_run_name
-from studies.recording._writer import CONTROLLER_SERIES, SERIES
+from studies.recording._writer import SERIES
 from studies.trajectory import Trajectory
 
 _URL_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
-
-
-def is_real(value: object) -> bool:
-    return isinstance(value, int | float | np.floating | np.integer) and not isinstance(value, bool)
 
 
 def check_set_point(set_point: object) -> float | None:
@@ -104,22 +101,7 @@ def _check_trajectory(name: str, traj: Trajectory) -> None:
                 f"run {name!r}: signal {signal!r} has shape {shape}, expected "
                 f"{time.shape} (one value per entry of time)"
             )
-    sample_time = np.asarray(traj.sample_time)
-    _check_times(name, "sample_time", sample_time)
-    n_k = sample_time.shape[0]
-    for attr, _, _ in CONTROLLER_SERIES.values():
-        value = getattr(traj, attr)
-        if value is not None and np.shape(value) != (n_k,):
-            raise InputError(
-                f"run {name!r}: {attr} has shape {np.shape(value)}, "
-                f"expected ({n_k},) (one per sample_time)"
-            )
-    if traj.predicted_outputs is not None:
-        shape = np.shape(traj.predicted_outputs)
-        if len(shape) != 3 or shape[0] != n_k or shape[1] < 1 or shape[2] < 1:
-            raise InputError(
-                f"run {name!r}: predicted_outputs has shape {shape}, expected ({n_k}, p, n_y)"
-            )
+    # Sample times, the controller's record and its shapes are checked by Trajectory.
     _check_shapes(name, traj)
 
 

@@ -243,7 +243,7 @@ def _solver_tab(entries: Sequence[Entry], fitted: bool) -> rrb.Container | None:
         present = [
             (entity, spec)
             for entity, spec in CONTROLLER_SERIES.items()
-            if (e.traj is not None and getattr(e.traj, spec[0]) is not None)
+            if (e.traj is not None and spec[0] in e.traj.record)
             or (e.traj is None and e.predictions)
         ]
         if not present:
@@ -255,7 +255,7 @@ def _solver_tab(entries: Sequence[Entry], fitted: bool) -> rrb.Container | None:
             curves, y_range = [], None
             if e.traj is not None:
                 t = np.asarray(e.traj.sample_time, dtype=float)
-                y = np.asarray(getattr(e.traj, attr), dtype=float)
+                y = np.asarray(e.traj.record[attr], dtype=float)
                 finite = y[np.isfinite(y)]
                 curves = [(t, y)]
                 if fitted and unit == "us" and finite.size:

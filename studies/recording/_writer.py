@@ -53,7 +53,8 @@ SERIES: tuple[SeriesSpec, ...] = (
 )
 SERIES_BY_ENTITY = {spec.entity: spec for spec in SERIES}
 
-#: Per-sample controller series: entity -> (trajectory attribute, unit, title).
+#: Per-sample controller series: entity -> (field of the controller's record, unit, title);
+#: drawn for the runs whose controller records that field (the MPC's).
 CONTROLLER_SERIES: dict[str, tuple[str, str, str]] = {
     "qp_solve_time": ("qp_solve_time_us", "us", "QP solve time"),
     "controller_step_time": ("step_time_us", "us", "whole controller step (estimator + QP)"),
@@ -61,19 +62,20 @@ CONTROLLER_SERIES: dict[str, tuple[str, str, str]] = {
 }
 
 
-#: A predicted output: its column in ``predicted_outputs``, the plant signal it predicts.
+#: A predicted output: the plant output it is (its column of ``predicted_outputs`` is that
+#: output's in the run's ``outputs``), and the plant signal it is drawn against.
 @dataclass(frozen=True)
 class Channel:
     name: str
-    column: int
+    output: str
     signal: str
     unit: str
     title: str
 
 
 CHANNELS = (
-    Channel("theta", 0, "theta", "deg", "θ"),
-    Channel("v_oc", 1, "v_oc", "mV", "v_oc"),
+    Channel("theta", "v_theta", "theta", "deg", "θ"),
+    Channel("v_oc", "v_oc", "v_oc", "mV", "v_oc"),
 )
 
 _RIGID_COLOUR = (120, 120, 120)
@@ -134,25 +136,35 @@ def has_shapes(traj: Trajectory) -> bool:
     return np.asarray(traj.beam_shapes).size > 0
 
 
+def predictions(traj: Trajectory) -> np.ndarray | None:
+    """The controller's predicted outputs, shape (K, p, n_y), or None (its record has none)."""
+    return traj.record.get("predicted_outputs")
+
+
 def has_predictions(traj: Trajectory) -> bool:
-    return traj.predicted_outputs is not None and np.shape(traj.predicted_outputs)[0] > 0
+    pred = predictions(traj)
+    return pred is not None and np.shape(pred)[0] > 0
 
 
 def prediction_channels(traj: Trajectory) -> tuple[Channel, ...]:
-    if not has_predictions(traj):
+    pred = predictions(traj)
+    if pred is None or not np.shape(pred)[0]:
         return ()
-    width = np.shape(traj.predicted_outputs)[2]
-    return tuple(c for c in CHANNELS if c.column < width)
+    width = np.shape(pred)[2]
+    return tuple(
+        c for c in CHANNELS if c.output in traj.outputs and traj.outputs.index(c.output) < width
+    )
 
 
 def predicted_values(traj: Trajectory, rig: RigSpec, channel: Channel) -> np.ndarray:
     """One predicted output in display units, shape (K, p).
 
-    Column 0 is ``v_theta`` turned into theta in degrees (``v_theta / hub.encoder_gain``);
-    column 1 is ``v_oc`` in mV.
+    ``v_theta`` is turned into theta in degrees (``v_theta / hub.encoder_gain``); ``v_oc``
+    is shown in mV.
     """
-    pred = np.asarray(traj.predicted_outputs, dtype=float)[:, :, channel.column]
-    if channel.column == 0:
+    column = traj.outputs.index(channel.output)
+    pred = np.asarray(predictions(traj), dtype=float)[:, :, column]
+    if channel.output == "v_theta":
         return np.degrees(pred / rig.hub.encoder_gain)
     return 1e3 * pred
 
@@ -305,7 +317,7 @@ class RunWriter:
                 static=True,
             )
         for entity, (attr, _, _) in CONTROLLER_SERIES.items():
-            if getattr(traj, attr) is not None:
+            if attr in traj.record:
                 rec.log(
                     f"/{entity}/{name}",
                     rr.SeriesLines(colors=[colour], widths=[1.0], names=[info.full_label]),
@@ -428,7 +440,7 @@ class RunWriter:
     def _controller(self, traj: Trajectory, k0: int, k1: int) -> None:
         time = sim_time(traj.sample_time[k0:k1])
         for entity, (attr, _, _) in CONTROLLER_SERIES.items():
-            values = getattr(traj, attr)
+            values = traj.record.get(attr)
             if values is None:
                 continue
             self.rec.send_columns(
@@ -505,7 +517,7 @@ class RunWriter:
             self.ranges[channel.name] = (lo, hi)
             if not np.isfinite(lo):
                 lo, hi = -1.0, 1.0
-            p = np.shape(traj.predicted_outputs)[1]
+            p = traj_horizon(traj)
             duration = float(traj.meta.get("duration", traj.time[-1]))
             t_max = max(duration, float(traj.time[-1])) + p * traj.Ts
             box = self.boxes.get(channel.name)
@@ -564,4 +576,4 @@ class RunWriter:
 
 def traj_horizon(traj: Trajectory) -> int:
     """The prediction horizon p of a run with predictions."""
-    return int(np.shape(traj.predicted_outputs)[1])
+    return int(np.shape(predictions(traj))[1])

@@ -24,6 +24,7 @@ import rerun.blueprint as rrb
 
 from fem_plant.errors import InputError
 from fem_plant.rig import RigSpec
+from mpc.validation import is_real
 from studies.beam_drawing import hub_circle
 from studies.recording._checks import (
     check_run,
@@ -32,7 +33,6 @@ from studies.recording._checks import (
     check_scale,
     check_set_point,
     check_url,
-    is_real,
     probe_viewer,
 )
 from studies.recording._fit import nice_scale

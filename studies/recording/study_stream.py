@@ -31,22 +31,28 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from fem_plant.errors import InputError
+from mpc.validation import check_integer
+from studies.metrics import METRICS
 from studies.recording._checks import check_url
 from studies.recording._writer import SERIES_BY_ENTITY, sim_time
 from studies.recording.session import viewer_sinks
 from studies.trajectory import Trajectory
 
-__all__ = ["STUDY_METRICS", "StudyStream"]
+__all__ = ["StudyStream"]
 
 _log = logging.getLogger(__name__)
 
-#: Metrics drawn per case: result key -> (display scale, unit, title).
-STUDY_METRICS: dict[str, tuple[float, str, str]] = {
-    "settling_time_s": (1.0, "s", "settling time (2 %)"),
-    "overshoot_percent": (1.0, "%", "overshoot"),
-    "peak_tip_deflection_m": (1e3, "mm", "peak tip deflection"),
-    "residual_vibration_m": (1e3, "mm", "residual vibration (RMS, last second)"),
-}
+def _streamed() -> dict[str, tuple[float, str, str]]:
+    """The metrics drawn per case (``Metric.streamed``): name -> (display scale, unit,
+    title)."""
+    out = {}
+    for name in METRICS.where("streamed"):
+        m = METRICS[name]
+        title = f"{m.label} ({m.note})" if m.note else m.label
+        out[name] = (m.display_scale, m.display_unit, title)
+    return out
+
+
 _CASE_SERIES = ("theta", "tip_deflection", "v_p")
 _STATUS_COLOURS = {
     "ok": (31, 119, 180, 150),
@@ -102,7 +108,8 @@ class StudyStream:
         self.study = study
         self.path = Path(path) if path is not None else None
         self.total = total
-        self._values: dict[str, list[float]] = {k: [] for k in STUDY_METRICS}
+        self._metrics = _streamed()
+        self._values: dict[str, list[float]] = {k: [] for k in self._metrics}
         self._n = 0
         self._t0 = time.perf_counter()
         self._closed = False
@@ -131,7 +138,7 @@ class StudyStream:
         metrics = result.get("metrics") or {}
         self._n += 1
         index = self._n
-        for key, (scale, _, _) in STUDY_METRICS.items():
+        for key, (scale, _, _) in self._metrics.items():
             value = metrics.get(key)
             number = float(value) * scale if isinstance(value, int | float) else math.nan
             self._values[key].append(number if math.isfinite(number) else 0.0)
@@ -141,7 +148,7 @@ class StudyStream:
                 static=True,
             )
         parts = [f"{status}"]
-        for key, (scale, unit, title) in STUDY_METRICS.items():
+        for key, (scale, unit, title) in self._metrics.items():
             value = metrics.get(key)
             if isinstance(value, int | float) and math.isfinite(value):
                 parts.append(f"{title} {value * scale:.3g} {unit}")
@@ -180,8 +187,7 @@ class StudyStream:
             ("unstable", unstable),
             ("total", total),
         ):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise InputError(f"{name} must be a count >= 0, got {value!r}")
+            check_integer(name, value, minimum=0)
         self.total = total
         self._summary(done, failed, unstable, total)
 
@@ -239,7 +245,7 @@ def _blueprint() -> rrb.Blueprint:
             name=f"{title} ({unit}) per case",
             plot_legend=rrb.PlotLegend(visible=False),
         )
-        for key, (_, unit, title) in STUDY_METRICS.items()
+        for key, (_, unit, title) in _streamed().items()
     ]
     progress = rrb.Vertical(
         rrb.TextDocumentView(origin="/progress/summary", name="Progress"),

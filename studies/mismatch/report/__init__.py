@@ -21,22 +21,22 @@ and worst cases), :mod:`.text` (names, units, number formats, Markdown) and
 """
 
 from studies.mismatch.report.analysis import (
-    RANKED_METRICS,
     best_and_worst,
     case_slice,
     rank_parameters,
+    ranked_metrics,
     stability_boundaries,
 )
 from studies.mismatch.report.document import write_report
 from studies.mismatch.report.parameters import Parameter, fill_defaults, study_parameters
 
 __all__ = [
-    "RANKED_METRICS",
     "Parameter",
     "best_and_worst",
     "case_slice",
     "fill_defaults",
     "rank_parameters",
+    "ranked_metrics",
     "stability_boundaries",
     "study_parameters",
     "write_report",

@@ -18,12 +18,11 @@ import numpy as np
 import pandas as pd
 from scipy.stats import spearmanr
 
-from studies.metrics import METRIC_UNITS
+from studies.metrics import METRICS
 from studies.mismatch.report.parameters import Parameter
 
 __all__ = [
     "METHODS",
-    "RANKED_METRICS",
     "badness",
     "best_and_worst",
     "case_slice",
@@ -31,6 +30,7 @@ __all__ = [
     "matching",
     "pretty",
     "rank_parameters",
+    "ranked_metrics",
     "slice_text",
     "stability_boundaries",
 ]
@@ -40,8 +40,13 @@ _STABILITY_COLUMNS = (
     "first_not_ok_below", "below_status", "first_not_ok_above", "above_status",
     "tested_min", "tested_max", "ok_values", "not_ok_values", "boundary_found", "text",
 )  # fmt: skip
-#: The metrics the ranking orders the mismatches by.
-RANKED_METRICS: tuple[str, ...] = ("residual_vibration_m", "settling_time_s")
+
+
+def ranked_metrics() -> tuple[str, ...]:
+    """The metrics the ranking orders the mismatches by (``Metric.ranked``, in its order:
+    the residual vibration, then the settling time)."""
+    return METRICS.by_role("ranked")
+
 _SLICE = (
     "along each parameter with the other varied parameters at their nominal values (or, "
     "when that slice holds fewer than two of its values, the closest grid values to "
@@ -172,15 +177,15 @@ def rank_parameters(
     table: pd.DataFrame,
     study: dict[str, Any],
     params: Sequence[Parameter],
-    metrics: Sequence[str] = RANKED_METRICS,
+    metrics: Sequence[str] | None = None,
 ) -> pd.DataFrame:
-    """One row per (metric, parameter) of ``metrics`` (default :data:`RANKED_METRICS`),
+    """One row per (metric, parameter) of ``metrics`` (default :func:`ranked_metrics`),
     grouped by metric, the
     most degrading first (``ranking.csv``), by :data:`METHODS` ``"spearman"`` (Monte Carlo)
     or ``"one-at-a-time"`` (grids). ``worst_degradation_percent`` is inf when a case on the
     slice was unstable or never settled, NaN when there is nothing to compare."""
     out: list[dict[str, Any]] = []
-    for metric in metrics if len(table) else ():
+    for metric in (ranked_metrics() if metrics is None else metrics) if len(table) else ():
         if study["monte_carlo"]:
             entries = [_rank_spearman(p, table, metric) for p in params]
             entries.sort(key=lambda e: -e["score"] if e["score"] == e["score"] else 1.0)
@@ -275,7 +280,7 @@ def _rank_spearman(param: Parameter, table: pd.DataFrame, metric: str) -> dict[s
         entry["linear_slope"] = float(
             np.polyfit(param.display(1.0) * against[finite], y[finite], 1)[0]
         )
-        entry["slope_unit"] = f"{METRIC_UNITS[metric]} per {per}"
+        entry["slope_unit"] = f"{METRICS[metric].unit} per {per}"
     return entry
 
 

@@ -16,13 +16,14 @@ from typing import Any
 
 import pandas as pd
 
+from studies.metrics import METRICS
 from studies.mismatch.dataset import STATUSES, read_study, write_tables
 from studies.mismatch.report.analysis import (
     METHODS,
-    RANKED_METRICS,
     best_and_worst,
     pretty,
     rank_parameters,
+    ranked_metrics,
     stability_boundaries,
 )
 from studies.mismatch.report.figures import heatmap_figure, sensitivity_figure
@@ -30,7 +31,6 @@ from studies.mismatch.report.findings import findings
 from studies.mismatch.report.parameters import Parameter, fill_defaults, study_parameters
 from studies.mismatch.report.summary import summary_runs
 from studies.mismatch.report.text import (
-    METRIC_NAMES,
     fmt,
     markdown_table,
     metric_header,
@@ -42,8 +42,6 @@ from studies.mismatch.report.text import (
 __all__ = ["write_report"]
 
 _log = logging.getLogger(__name__)
-#: Metrics shown in the case table besides the study's own report metrics.
-TABLE_EXTRA = ("rise_time_s", "overshoot_percent", "peak_v_m_V", "peak_v_p_V")
 #: Above this many cases the case table lists the nominal and the worst ones only.
 MAX_TABLE_ROWS = 200
 
@@ -224,11 +222,12 @@ def _summary_cases(
     params: list[Parameter],
     out: Path,
     recording: bool,
-    metric: str = RANKED_METRICS[0],
+    metric: str | None = None,
 ) -> tuple[dict[str, tuple[str, pd.Series]], dict[str, Any]]:
-    """The best and worst ok cases by ``metric`` and the nominal, as role -> (label, row),
-    and their summary figure and recording (:func:`summary_runs`)."""
-    best, worst = best_and_worst(table, metric)
+    """The best and worst ok cases by ``metric`` (default the first ranked one) and the
+    nominal, as role -> (label, row), and their summary figure and recording
+    (:func:`summary_runs`)."""
+    best, worst = best_and_worst(table, ranked_metrics()[0] if metric is None else metric)
     nominal = table[table.nominal.astype(bool) & (table.status != "failed")]
     roles = {role: (pretty(row, params), row) for role, row in (
         ("best", best), ("nominal", nominal.iloc[0] if len(nominal) else None), ("worst", worst)
@@ -237,9 +236,11 @@ def _summary_cases(
 
 
 def _roles_table(
-    roles: dict[str, tuple[str, pd.Series]], metrics: Sequence[str] = RANKED_METRICS
+    roles: dict[str, tuple[str, pd.Series]], metrics: Sequence[str] | None = None
 ) -> list[str]:
-    """The best, nominal and worst cases: role, label, id, status, ``metrics``."""
+    """The best, nominal and worst cases: role, label, id, status, ``metrics`` (default
+    the ranked ones)."""
+    metrics = ranked_metrics() if metrics is None else metrics
     header = ["role", "case", "id", "status", *[metric_header(m) for m in metrics]]
     rows = [
         [role, label, f"`{r['case_id']}`", r["status"],
@@ -349,8 +350,9 @@ def write_report(results_dir: str | Path, *_legacy: Any, recording: bool = True)
     ranking.to_csv(out / "ranking.csv", index=False)
     boundaries = stability_boundaries(table, study, params)
     boundaries.to_csv(out / "stability.csv", index=False)
-    metrics = [m for m in study["metrics"] or RANKED_METRICS if m in table]
-    has_metrics = bool(table[list(METRIC_NAMES)].notna().any().any()) if len(table) else False
+    metrics = [m for m in study["metrics"] or ranked_metrics() if m in table]
+    known = [m for m in METRICS.names() if m in table]
+    has_metrics = bool(table[known].notna().any().any()) if len(table) else False
 
     sensitivity = []
     for p in params if has_metrics else ():
@@ -381,7 +383,7 @@ def write_report(results_dir: str | Path, *_legacy: Any, recording: bool = True)
         "## Cases",
         "",
     ]
-    table_metrics = list(dict.fromkeys([*metrics, *TABLE_EXTRA]))
+    table_metrics = list(dict.fromkeys([*metrics, *METRICS.where("case_table")]))
     md += _case_table(table, params, table_metrics) if len(table) else ["No results."]
     md += [
         "",
@@ -484,9 +486,9 @@ def _write_sweep_report(
     for stale in ("stability.csv",) if not study["monte_carlo"] else ():
         (out / stale).unlink(missing_ok=True)
     # by residual oscillation: a sweep over gravity would make its static sag the "worst"
-    pick = "residual_oscillation_m" if "residual_oscillation_m" in table else RANKED_METRICS[0]
+    pick = "residual_oscillation_m" if "residual_oscillation_m" in table else ranked_metrics()[0]
     roles, summary = _summary_cases(table, params, out, recording, pick)
-    metrics = [m for m in study["metrics"] or RANKED_METRICS if m in table]
+    metrics = [m for m in study["metrics"] or ranked_metrics() if m in table]
 
     md = [f"# Study `{study['name']}`", ""]
     md += [study["description"].strip(), ""] if study["description"].strip() else []
@@ -499,7 +501,7 @@ def _write_sweep_report(
     md += ["## One imperfection at a time", "", *sweep_md]
     md += ["## All together: Monte Carlo", "", *mc_md]
     md += ["## Cases", ""]
-    table_metrics = list(dict.fromkeys([*metrics, *TABLE_EXTRA]))
+    table_metrics = list(dict.fromkeys([*metrics, *METRICS.where("case_table")]))
     md += _case_table(table, params[:0], table_metrics) if len(table) else ["No results."]
     md += ["", "Case labels and every configuration key: [cases.csv](cases.csv) (columns "
            "`part`, `sweep_key`), or `studies.mismatch.load_results(folder)`.", ""]  # fmt: skip
@@ -507,7 +509,7 @@ def _write_sweep_report(
            "Best and worst: the ok cases with the smallest and the largest "
            f"{metric_label(pick)[0]}.", ""]  # fmt: skip
     if roles:
-        md += [*_roles_table(roles, (pick, *RANKED_METRICS[1:])), ""]
+        md += [*_roles_table(roles, (pick, *ranked_metrics()[1:])), ""]
     if summary["figure"] is not None:
         md += [f"![best, nominal and worst](figures/{summary['figure'].name})", ""]
     if summary["rrd"] is not None:

@@ -7,10 +7,11 @@ from typing import Any
 
 import pandas as pd
 
+from studies.metrics import METRICS
 from studies.mismatch.dataset import STATUSES
-from studies.mismatch.report.analysis import RANKED_METRICS, best_and_worst, case_slice, pretty
+from studies.mismatch.report.analysis import best_and_worst, case_slice, pretty, ranked_metrics
 from studies.mismatch.report.parameters import Parameter
-from studies.mismatch.report.text import METRIC_NAMES, fmt, pct, ratio
+from studies.mismatch.report.text import fmt, pct, ratio
 
 __all__ = ["findings"]
 
@@ -67,9 +68,9 @@ def findings(
         if nom is not None and nom["status"] == "ok" and nom[rv] > 0:
             text += f", {ratio(worst[rv] / nom[rv])} times the nominal"
         out.append(text + ".")
-    for metric in RANKED_METRICS if len(ranking) else ():
+    for metric in ranked_metrics() if len(ranking) else ():
         entries = ranking[ranking.metric == metric]
-        name = METRIC_NAMES[metric]
+        name = METRICS[metric].label
         if study["monte_carlo"]:
             e = entries.iloc[0] if len(entries) else None
             if e is not None and not math.isnan(e["score"]):

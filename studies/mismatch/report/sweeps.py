@@ -7,7 +7,8 @@ Each axis's levels are taken in the order the study lists them (a study lists ea
 mild to severe, as the shipped ``imperfections`` does), after the *base level* (the grid
 point's base case: every imperfection off). The cases are grouped by grid point (e.g.
 ``controller.kind``: MPC and PI side by side); each level is compared with the base case of
-its own group. Stated in :data:`THRESHOLDS` and the report:
+its own group. Stated in the metrics' thresholds (``Metric.threshold``,
+:data:`studies.metrics.METRICS`) and the report:
 
 * the metrics: settling time, peak tip deflection and the *residual oscillation*, the RMS
   of the tip deflection about its mean over the last second, the metric
@@ -40,33 +41,28 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from studies.metrics import METRICS
 from studies.mismatch.report.text import fmt, markdown_table, metric_header, metric_label, slug
 
 __all__ = [
-    "SWEEP_METRICS",
-    "THRESHOLDS",
     "case_class",
     "first_levels",
     "sweep_figure",
     "sweep_headline",
     "sweep_levels",
+    "sweep_metrics",
     "sweep_table",
 ]
 
-#: metric -> (kind, value, floor): "relative" degrades above base * (1 + value), "factor"
-#: above base * value, and in either case only above ``floor`` (SI units). The floor of the
-#: residual oscillation, 0.1 mm RMS (1e-4 L), is where tip vibration starts to matter on this
-#: rig (the ideal loop's is about 1e-5 mm, numerically zero, so any imperfection would
-#: otherwise "double" it).
-THRESHOLDS: dict[str, tuple[str, float, float]] = {
-    "settling_time_s": ("relative", 0.10, 0.0),
-    "peak_tip_deflection_m": ("relative", 0.10, 0.0),
-    "residual_oscillation_m": ("factor", 2.0, 1e-4),
-}
 #: The window of the residual oscillation, s (that of ``residual_vibration_m``).
 RESIDUAL_WINDOW = 1.0
-#: The metrics of the sweep tables and figures, in order.
-SWEEP_METRICS: tuple[str, ...] = tuple(THRESHOLDS)
+
+
+def sweep_metrics() -> tuple[str, ...]:
+    """The metrics of the sweep tables and figures, in order: those with a degradation
+    threshold (``Metric.threshold``, :data:`studies.metrics.METRICS`)."""
+    return METRICS.with_threshold()
+
 BASE_LABEL = "base"
 
 
@@ -100,17 +96,20 @@ def residual_oscillation(table: pd.DataFrame, results_dir: Path | None) -> pd.Se
 
 def threshold_text(metric: str) -> str:
     """``"+10 %"``, ``"x2 and > 0.1 mm"``: a metric's degradation threshold."""
-    kind, value, floor = THRESHOLDS[metric]
+    entry = METRICS[metric]
+    threshold = entry.threshold
+    assert threshold is not None, metric  # sweep_metrics() only
+    kind, value = threshold.kind, threshold.value
     text = f"+{value * 100:.0f} %" if kind == "relative" else f"x{value:g}"
-    if floor:
-        _, unit, factor = metric_label(metric)
-        text += f" and > {floor * factor:g} {unit}"
+    if threshold.floor:
+        text += f" and > {threshold.floor * entry.display_scale:g} {entry.display_unit}"
     return text
 
 
 def _limit(metric: str, base: float) -> float:
-    kind, value, floor = THRESHOLDS[metric]
-    return max(base * (1.0 + value if kind == "relative" else value), floor)
+    threshold = METRICS[metric].threshold
+    assert threshold is not None, metric
+    return threshold.limit(base)
 
 
 def case_class(row: pd.Series) -> str:
@@ -220,7 +219,7 @@ def sweep_table(table: pd.DataFrame, study: dict[str, Any], axis: str) -> pd.Dat
             row: dict[str, Any] = {"axis": axis, "group": name, "level": label,
                                    "position": position, "case_id": found["case_id"],
                                    "outcome": cls}  # fmt: skip
-            for metric in SWEEP_METRICS:
+            for metric in sweep_metrics():
                 value = float(found[metric]) if pd.notna(found[metric]) else math.nan
                 ref = math.nan
                 if base_row is not None and case_class(base_row) == "ok":
@@ -246,7 +245,7 @@ def first_levels(rows: pd.DataFrame) -> pd.DataFrame:
         entry["first_failing_position"] = (
             int(failing.position.iloc[0]) if len(failing) else math.inf
         )
-        for metric in SWEEP_METRICS:
+        for metric in sweep_metrics():
             bad = sub[sub[f"{metric}_degraded"].astype(bool)]
             entry[f"{metric}_first"] = bad.level.iloc[0] if len(bad) else ""
             entry[f"{metric}_position"] = int(bad.position.iloc[0]) if len(bad) else math.inf
@@ -271,7 +270,7 @@ def sweep_headline(first: pd.DataFrame, names: dict[str, str]) -> list[str]:
     if first.empty:
         return ["No sweep result."]
     lines = []
-    for metric in SWEEP_METRICS:
+    for metric in sweep_metrics():
         label = metric_label(metric)[0]
         lines.append(f"- **{label}** (degraded: {threshold_text(metric)} over the base):")
         for group, sub in first.groupby("group", sort=False):
@@ -315,9 +314,9 @@ def sweep_figure(rows: pd.DataFrame, axis: str, title: str, path: Path) -> None:
 
     sub = rows[rows.axis == axis]
     labels = list(dict.fromkeys(sub.sort_values("position").level))
-    fig, axes = plt.subplots(1, len(SWEEP_METRICS), figsize=(4.2 * len(SWEEP_METRICS), 3.4))
+    fig, axes = plt.subplots(1, len(sweep_metrics()), figsize=(4.2 * len(sweep_metrics()), 3.4))
     markers = {"unstable": "x", "limit cycle": "x", "not settled": "^", "failed": "s"}
-    for ax, metric in zip(axes, SWEEP_METRICS, strict=True):
+    for ax, metric in zip(axes, sweep_metrics(), strict=True):
         name, unit, factor = metric_label(metric)
         for i, (group, g) in enumerate(sub.groupby("group", sort=False)):
             colour = f"C{i}"
@@ -375,7 +374,7 @@ def sweep_section(
         "study lists them (mild to severe), after the base level (every imperfection off). "
         "Each level is compared with the base case of its own controller. A metric is "
         "*degraded* when it exceeds the base's by: "
-        + ", ".join(f"{metric_header(m)} {threshold_text(m)}" for m in SWEEP_METRICS)
+        + ", ".join(f"{metric_header(m)} {threshold_text(m)}" for m in sweep_metrics())
         + ". A level *fails* when its case is unstable (a divergence criterion), in a limit "
         "cycle (a sustained tip oscillation above 1 % of L, or the inputs oscillating over "
         "half their amplifier range), failed (the plant or controller "
@@ -393,13 +392,13 @@ def sweep_section(
         "[sweeps.csv](sweeps.csv); first levels: [sweep_thresholds.csv](sweep_thresholds.csv).",
         "",
     ]
-    header = ["first level", *[metric_header(m) for m in SWEEP_METRICS], "fails at"]
+    header = ["first level", *[metric_header(m) for m in sweep_metrics()], "fails at"]
     summary = []
     for r in first.itertuples():
         cells = [
             f"{getattr(r, f'{m}_first')} ({_ratio_text(getattr(r, f'{m}_ratio'))})"
             if getattr(r, f"{m}_first") else "-"
-            for m in SWEEP_METRICS
+            for m in sweep_metrics()
         ]  # fmt: skip
         fails = f"{r.first_failing} ({r.first_failing_class})" if r.first_failing else "-"
         summary.append([f"{names.get(r.axis, r.axis)}" + (f", {r.group}" if r.group else ""),
@@ -419,7 +418,7 @@ def sweep_section(
         table_rows = []
         for r in sub.itertuples():
             cells = []
-            for m in SWEEP_METRICS:
+            for m in sweep_metrics():
                 _, _, factor = metric_label(m)
                 value = getattr(r, m)
                 ratio = getattr(r, f"{m}_ratio")
@@ -431,7 +430,7 @@ def sweep_section(
             table_rows.append([r.level, r.group, r.outcome, *cells, f"`{r.case_id}`"])
         md += markdown_table(
             ["level", "controller" if "controller.kind" in study["grid"] else "group",
-             "outcome", *[metric_header(m) for m in SWEEP_METRICS], "case"],
+             "outcome", *[metric_header(m) for m in sweep_metrics()], "case"],
             table_rows,
         )  # fmt: skip
         md += ["", f"![{title}](figures/{path.name})", ""]

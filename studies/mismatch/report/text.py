@@ -1,6 +1,7 @@
 """How the report writes things: metric names and display units, numbers, Markdown tables.
 
-Lengths are shown in mm (the metrics are in m, :data:`studies.metrics.METRIC_UNITS`).
+Names, units and display units of the metrics are their registry's
+(:data:`studies.metrics.METRICS`: lengths shown in mm).
 Markdown tables are written here from rows of text rather than by ``DataFrame.to_markdown``:
 every cell is formatted text already (NaN, signed percentages, mm), so ``tabulate`` (which
 ``to_markdown`` needs) would only pad columns, and it does not escape ``|`` in cells.
@@ -15,10 +16,9 @@ from typing import Any
 
 import pandas as pd
 
-from studies.metrics import METRIC_UNITS
+from studies.metrics import METRICS
 
 __all__ = [
-    "METRIC_NAMES",
     "fmt",
     "markdown_table",
     "metric_header",
@@ -28,41 +28,19 @@ __all__ = [
     "slug",
 ]
 
-METRIC_NAMES: dict[str, str] = {
-    "rise_time_s": "rise time",
-    "settling_time_s": "settling time",
-    "overshoot_percent": "overshoot",
-    "steady_state_error_rad": "steady-state error",
-    "peak_tip_deflection_m": "peak tip deflection",
-    "rms_tip_deflection_m": "RMS tip deflection",
-    "residual_vibration_m": "residual vibration",
-    "residual_oscillation_m": "residual oscillation",
-    "peak_v_m_V": "peak v_m",
-    "peak_v_p_V": "peak v_p",
-    "effort_v_m_V2s": "v_m effort",
-    "effort_v_p_V2s": "v_p effort",
-    "bound_violations": "bound violations",
-    "clip_count": "clipped steps",
-    "qp_time_median_us": "median QP time",
-    "qp_time_p99_us": "99th percentile QP time",
-    "qp_time_max_us": "max QP time",
-    "solver_failures": "QP failures",
-    "completed": "completed",
-}
-_DISPLAY_UNITS = {"m": ("mm", 1e3)}
-
-
 def metric_label(metric: str) -> tuple[str, str, float]:
-    """(readable name, display unit, factor from SI) of a metric."""
-    unit = METRIC_UNITS.get(metric, "")
-    shown, factor = _DISPLAY_UNITS.get(unit, (unit, 1.0))
-    return METRIC_NAMES.get(metric, metric), shown, factor
+    """(readable name, display unit, factor from SI) of a metric (:data:`studies.metrics.
+    METRICS`; a name it does not know is shown as it is, unitless)."""
+    entry = METRICS.get(metric)
+    if entry is None:
+        return metric, "", 1.0
+    return entry.label, entry.display_unit, entry.display_scale
 
 
 def metric_header(metric: str) -> str:
     """``"residual vibration (mm)"``."""
-    name, unit, _ = metric_label(metric)
-    return f"{name} ({unit})" if unit and unit != "bool" else name
+    entry = METRICS.get(metric)
+    return entry.header if entry is not None else metric
 
 
 def fmt(value: Any, digits: int = 4) -> str:
