@@ -167,18 +167,18 @@ def scheduler() -> None:
 
 
 def trajectory() -> None:
-    from studies.mismatch import execute_case, load_study
+    from studies.mismatch import load_study, simulate_case
 
-    config = load_study(CONFIGS / "ei_jh_grid.toml").base
+    run = load_study(CONFIGS / "ei_jh_grid.toml").base
     print(f"trajectory: the nominal FEM case (4 s, 16 elements); {_load()}")
     best = {}
     size = 0
     for save in (False, True, False, True, False, True):
         t0 = time.perf_counter()
-        _, blob, _ = execute_case(config, save_trajectory=save)
+        blob = simulate_case(run, save).trajectory
         dt = time.perf_counter() - t0
         best[save] = min(best.get(save, dt), dt)
-        if blob is not None:
+        if save and blob is not None:
             size = len(blob)
     cost = best[True] - best[False]
     print(

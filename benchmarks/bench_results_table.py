@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from studies.metrics import metric_units
-from studies.mismatch import DEFAULT_CASE, load_results, write_tables
+from studies.mismatch import load_results, write_tables
+from studies.run import RunSpec
 
 ERRORS = (
     "bending_stiffness",
@@ -52,7 +53,7 @@ def synthetic_study(out: Path, n: int, seed: int = 0) -> None:
         "format": "flexlink-mpc study v2",
         "name": "synthetic",
         "description": "synthetic results for the load benchmark",
-        "base": DEFAULT_CASE,
+        "base": RunSpec().to_dict(),
         "grid": {},
         "monte_carlo": {
             "n_cases": n - 1,
@@ -67,7 +68,7 @@ def synthetic_study(out: Path, n: int, seed: int = 0) -> None:
     for i in range(n):
         cid = f"{i:012x}"
         errors = {} if i == 0 else {e: float(rng.normal(0, 0.1)) for e in ERRORS}
-        config = json.loads(json.dumps(DEFAULT_CASE))
+        config = RunSpec().to_dict()
         config["predictor"]["errors"] = errors
         status = "ok" if i == 0 or rng.random() > 0.03 else rng.choice(["unstable", "failed"])
         metrics = None
@@ -84,7 +85,7 @@ def synthetic_study(out: Path, n: int, seed: int = 0) -> None:
             "reason": None if status == "ok" else f"{status}: synthetic",
             "metrics": metrics,
             "wall_time_s": float(rng.random()),
-            "code": "0123456789ab",
+            "model_version": 1,
             "trajectory": f"{cid}.npz",
         }
         (out / "cases" / f"{cid}.json").write_text(json.dumps(result, indent=1))

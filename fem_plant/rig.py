@@ -23,7 +23,7 @@ import dataclasses
 import itertools
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -75,6 +75,12 @@ class RigSpecError(InputError):
     def under(self, prefix: str) -> RigSpecError:
         """The same error with ``prefix`` prepended to its dotted path."""
         return RigSpecError(f"{prefix}.{self.path}", self.reason)
+
+
+def _label(label: str, unit: str) -> dict[str, str]:
+    """Field metadata: the readable label and unit of a rig field (what a study's report
+    shows for a varied ``truth.*`` key; a film's label is prefixed with the film's name)."""
+    return {"label": label, "unit": unit}
 
 
 def _check_positive(name: str, value: Any) -> None:
@@ -129,15 +135,15 @@ class _Record:
 class BeamSpec(_Record):
     """The flexible link: a uniform Euler-Bernoulli beam (Table II)."""
 
-    density: float
+    density: float = field(metadata=_label("beam density", "kg/m^3"))
     """Mass density rho, kg/m^3."""
-    youngs_modulus: float
+    youngs_modulus: float = field(metadata=_label("beam Young's modulus", "Pa"))
     """Young's modulus E, Pa."""
-    length: float
+    length: float = field(metadata=_label("beam length", "m"))
     """Length L from the root (at the hub radius) to the tip, m."""
-    width: float
+    width: float = field(metadata=_label("beam width", "m"))
     """Cross-section width, m."""
-    thickness: float
+    thickness: float = field(metadata=_label("beam thickness", "m"))
     """Cross-section thickness t_b (in the bending direction), m."""
 
     def _validate(self) -> None:
@@ -179,23 +185,29 @@ class BeamSpec(_Record):
 class HubSpec(_Record):
     """Motor hub and drive (Table III)."""
 
-    inertia: float
+    inertia: float = field(metadata=_label("hub inertia J_h", "kg m^2"))
     """Hub (motor fixture) moment of inertia J_h about the joint axis, kg m^2."""
-    friction: float
+    friction: float = field(metadata=_label("hub viscous friction B_m", "N m s/rad"))
     """Viscous friction coefficient B_m, N m s/rad (the paper prints N m/rad)."""
-    torque_constant: float
+    torque_constant: float = field(metadata=_label("motor torque constant k_u", "N m/V"))
     """Motor torque per volt k_u, N m/V."""
-    encoder_gain: float
+    encoder_gain: float = field(metadata=_label("encoder gain k_theta", "V/rad"))
     """Encoder (potentiometer) gain k_theta, V/rad."""
-    radius: float = 0.0
+    radius: float = field(default=0.0, metadata=_label("hub radius", "m"))
     """Hub radius: distance from the joint axis to the beam root, m (G1: 0)."""
-    coulomb_friction: float = 0.0
+    coulomb_friction: float = field(
+        default=0.0, metadata=_label("hub Coulomb friction (I4)", "N m")
+    )
     """Coulomb (dry, sliding) friction torque T_c of the hub, N m (0: none; docs/modeling.md
     I4). Modelled in the FEM truth only, beside the viscous ``friction``."""
-    breakaway_torque: float = 0.0
+    breakaway_torque: float = field(
+        default=0.0, metadata=_label("hub breakaway torque (I4)", "N m")
+    )
     """Breakaway (static friction) torque T_s >= T_c, N m: a stuck hub moves only under a
     larger net torque. 0: equal to ``coulomb_friction`` (no Stribeck peak)."""
-    stribeck_velocity: float = 0.01
+    stribeck_velocity: float = field(
+        default=0.01, metadata=_label("hub Stribeck velocity (I4)", "rad/s")
+    )
     """Hub speed over which the friction falls from T_s to T_c, as exp(-|omega| / v_s),
     rad/s (only used when ``breakaway_torque > coulomb_friction``)."""
 
@@ -233,29 +245,31 @@ class HubSpec(_Record):
 class PiezoFilmSpec(_Record):
     """A piezoelectric film bonded to the beam (Table IV), shape function 1."""
 
-    d31: float
+    d31: float = field(metadata=_label("d31", "C/N"))
     """Transverse piezoelectric charge constant d31, C/N (= m/V)."""
-    youngs_modulus: float
+    youngs_modulus: float = field(metadata=_label("Young's modulus", "Pa"))
     """Film Young's modulus E_c, Pa."""
-    length: float
+    length: float = field(metadata=_label("length", "m"))
     """Film length along the beam, m."""
-    width: float
+    width: float = field(metadata=_label("width", "m"))
     """Film width W_c, m."""
-    thickness: float
+    thickness: float = field(metadata=_label("thickness", "m"))
     """Film thickness t_c, m (enters only with ``RigSpec.film_mechanics``; G3 neglects it)."""
-    capacitance: float
+    capacitance: float = field(metadata=_label("capacitance", "F"))
     """Film capacitance C_c, F."""
-    start: float
+    start: float = field(metadata=_label("start", "m"))
     """Position of the film end nearest the hub, measured from the hub axis, m (G1)."""
-    face_sign: int
+    face_sign: int = field(metadata=_label("face", ""))
     """sgn(z_c) of (28): +1 on the +y face, -1 on the -y face (G1, G2)."""
-    input_resistance: float = math.inf
+    input_resistance: float = field(
+        default=math.inf, metadata=_label("input resistance (I7)", "ohm")
+    )
     """Resistance R across the film's electrodes (the measuring input), ohm; inf (default)
     is the paper's ideal open-circuit measurement (26). A finite R with ``capacitance``
     makes the first-order high-pass ``R C_c s / (1 + R C_c s)`` on v_oc, corner
     ``1 / (2 pi R C_c)`` (docs/modeling.md I7; applied by the loop, studies.loop). Read for
     the sensor film only: the actuator is driven by its amplifier."""
-    density: float = 0.0
+    density: float = field(default=0.0, metadata=_label("density", "kg/m^3"))
     """Film mass density rho_c, kg/m^3; enters only with ``RigSpec.film_mechanics``
     (docs/modeling.md I6). 0 (the default when a film is given without it) makes the film
     massless but, with ``film_mechanics``, still stiff. Table IV gives none:
@@ -293,21 +307,29 @@ class AmplifierLimits(_Record):
     ideal amplifier of the paper: the output equals the clipped command at once.
     """
 
-    motor_voltage_min: float
+    motor_voltage_min: float = field(metadata=_label("lowest motor voltage", "V"))
     """Lowest motor voltage v_m, V."""
-    motor_voltage_max: float
+    motor_voltage_max: float = field(metadata=_label("highest motor voltage", "V"))
     """Highest motor voltage v_m, V."""
-    piezo_voltage_min: float
+    piezo_voltage_min: float = field(metadata=_label("lowest actuator voltage", "V"))
     """Lowest actuator voltage v_p, V."""
-    piezo_voltage_max: float
+    piezo_voltage_max: float = field(metadata=_label("highest actuator voltage", "V"))
     """Highest actuator voltage v_p, V."""
-    motor_time_constant: float = 0.0
+    motor_time_constant: float = field(
+        default=0.0, metadata=_label("motor amplifier time constant (I3)", "s")
+    )
     """Time constant of the motor amplifier's first-order lag, s (0: no lag; I3)."""
-    piezo_time_constant: float = 0.0
+    piezo_time_constant: float = field(
+        default=0.0, metadata=_label("piezo amplifier time constant (I3)", "s")
+    )
     """Time constant of the piezo amplifier's first-order lag, s (0: no lag; I3)."""
-    motor_slew_rate: float = math.inf
+    motor_slew_rate: float = field(
+        default=math.inf, metadata=_label("motor amplifier slew rate (I3)", "V/s")
+    )
     """Largest rate of change of the motor amplifier's output, V/s (inf: no limit; I3)."""
-    piezo_slew_rate: float = math.inf
+    piezo_slew_rate: float = field(
+        default=math.inf, metadata=_label("piezo amplifier slew rate (I3)", "V/s")
+    )
     """Largest rate of change of the piezo amplifier's output, V/s (inf: no limit; I3)."""
 
     def _validate(self) -> None:
@@ -417,20 +439,22 @@ class RigSpec:
     """The actuating film (voltage v_p); None for a rig without one."""
     amplifier: AmplifierLimits
     """Voltage limits for v_m and v_p."""
-    tip_mass: float = 0.0
+    tip_mass: float = field(default=0.0, metadata=_label("tip mass", "kg"))
     """Point mass at the beam tip, kg (0: no payload)."""
-    damping_ratio: float = 0.01
+    damping_ratio: float = field(default=0.01, metadata=_label("damping ratio zeta_1", ""))
     """Damping ratio zeta_1 of the first clamped-free bending mode (paper: 0.01, G7)."""
-    gravity: float = 0.0
+    gravity: float = field(default=0.0, metadata=_label("gravity in the plane (I5)", "m/s^2"))
     """Magnitude of gravity in the plane of motion, m/s^2 (0: a horizontal plane, as the
     paper's rig; STANDARD_GRAVITY for a vertical plane, ``g sin(tilt)`` for a plane tilted
     from the horizontal; docs/modeling.md I5). Modelled in the FEM truth only."""
-    gravity_direction: float = -math.pi / 2
+    gravity_direction: float = field(
+        default=-math.pi / 2, metadata=_label("gravity direction (I5)", "rad")
+    )
     """Direction of gravity in the plane of motion: the angle from the world x axis (the
     beam at theta = 0) to the gravity vector, rad, counter-clockwise. Default -pi/2: the
     arm is horizontal at theta = 0 and hangs at theta = -pi/2; 0 makes theta = 0 the
     hanging equilibrium."""
-    film_mechanics: bool = False
+    film_mechanics: bool = field(default=False, metadata=_label("film mass and stiffness (I6)", ""))
     """Whether the films have mass and stiffness (docs/modeling.md I6): the film-covered
     segments become layered sections (:meth:`sections`) and the films' coefficients take
     the arms from the shifted neutral axis (:meth:`film_coupling`). False: the paper's

@@ -47,6 +47,7 @@ __all__ = [
     "is_numeric_array",
     "is_real",
     "mpc_error",
+    "type_error",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -57,8 +58,8 @@ input_error: ErrorFactory = keyed(InputError)
 mpc_error: ErrorFactory = keyed(MPCError)
 
 
-def _type_error(name: str, reason: str) -> InputError:
-    return InputTypeError(f"{name}: {reason}")
+#: Wrong types: ``InputTypeError("name: reason")`` (also a TypeError).
+type_error: ErrorFactory = keyed(InputTypeError)
 
 
 # ----------------------------------------------------------------------------- predicates
@@ -162,7 +163,7 @@ def check_integer(
     return int(value)
 
 
-def check_flag(name: str, value: Any, *, error: ErrorFactory = _type_error) -> bool:
+def check_flag(name: str, value: Any, *, error: ErrorFactory = type_error) -> bool:
     """``True`` or ``False`` (TOML's true / false), nothing else."""
     if not isinstance(value, bool | np.bool_):
         raise error(name, f"must be true or false, got {value!r}")

@@ -11,7 +11,9 @@ import importlib
 from typing import Any
 
 __all__ = [
+    "CONTROLLERS",
     "METRICS",
+    "PLANTS",
     "SIGNAL_UNITS",
     "Controller",
     "LoopOptions",
@@ -19,12 +21,20 @@ __all__ = [
     "Plant",
     "Quantizer",
     "RecordField",
+    "RunSpec",
     "Trajectory",
+    "build_run",
     "positioning_metrics",
     "simulate",
+    "simulate_run",
 ]
 
 _LAZY = {
+    "CONTROLLERS": "studies.registry",
+    "PLANTS": "studies.registry",
+    "RunSpec": "studies.run",
+    "build_run": "studies.build",
+    "simulate_run": "studies.build",
     "METRICS": "studies.metrics",
     "positioning_metrics": "studies.metrics",
     "SIGNAL_UNITS": "studies.plant",

@@ -1,39 +1,50 @@
-"""Plants, predictors and controllers from a configuration: the one way every study builds them.
+"""Plants, predictors, controllers and references from a run: the one builder of every study.
 
 The paper job (:mod:`studies.paper`) and every mismatch case (:mod:`studies.mismatch`)
-describe their runs as configurations (:mod:`studies.config`) and build them here:
+describe their runs as :class:`~studies.run.RunSpec` and build them here:
 
-* :func:`make_plant`: the truth plant, ``FemPlant`` on the truth rig or the paper's linear
-  N-mode process (``LinearPlant``);
-* :func:`make_controller`: the controller designed on the *predictor's* rig (the truth rig
-  with the configured parameter errors), through :func:`studies.controllers.make_mpc` and
-  :func:`studies.controllers.make_pi`;
-* :func:`build_run`: both of the above, the reference and the loop's imperfections
-  (:class:`studies.loop.LoopOptions` of the ``loop`` table and ``manoeuvre.noise_std``,
-  :func:`studies.config.loop_options`), ready for :func:`studies.harness.simulate`;
-* :func:`simulate_run`: that simulation, with every setting from the configuration.
+* :func:`build_plant`: a fresh truth plant of the run (its plant kind's ``build``: the
+  ``FemPlant`` on the truth rig, or the paper's linear N-mode process);
+* :func:`build_controller`: the controller designed on the *predictor's* rig (its
+  controller kind's ``build``, through :func:`studies.controllers.make_mpc` and
+  :func:`studies.controllers.make_pi` for the paper's two);
+* :func:`build_run`: the controller, the predictor model, the reference and the loop's
+  imperfections (:class:`studies.loop.LoopOptions`), ready for
+  :func:`studies.harness.simulate`;
+* :func:`simulate_run`: that simulation, with every setting from the run.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from fem_plant.rig import RigSpec
-from studies.config import loop_options, normalise_config, predictor_rig
+from mpc.errors import InputTypeError
+from studies.registry import ControllerContext
+from studies.run import RunSpec, check_memory
+
+if TYPE_CHECKING:
+    from reduced_model import AssumedModesModel
+    from studies.harness import Controller
+    from studies.loop import LoopOptions
+    from studies.plant import Plant
+    from studies.trajectory import Trajectory
 
 __all__ = [
     "BuiltRun",
+    "build_controller",
+    "build_plant",
+    "build_predictor",
     "build_run",
-    "make_controller",
-    "make_plant",
     "quintic_reference",
     "simulate_run",
 ]
+
+Reference = np.ndarray | Callable[[float], np.ndarray]
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,37 +53,57 @@ class BuiltRun:
 
     Attributes
     ----------
-    config : dict
-        The configuration in normal form (:func:`studies.config.normalise_config`).
-    truth, predictor_rig : RigSpec
-        The truth's rig and the rig the designer believes.
+    run : RunSpec
+        The run's description.
     predictor : AssumedModesModel
-        The controller's continuous-time model (on ``predictor_rig``).
-    controller : LinearMPC or PIController
-    reference : ndarray, shape (2,), or callable
-        The output reference [v_theta, v_oc], V, or ``reference(t)`` for a quintic move.
+        The controller's continuous-time model (on the predictor's rig).
+    controller : Controller
+        The controller, designed on the predictor's rig.
+    reference : ndarray, shape (n_y,), or callable
+        The output reference (``[v_theta, v_oc]`` in V on the paper's rig), or
+        ``reference(t)`` for a quintic move.
     preview : int
-        Reference samples previewed by the controller (the MPC's p for a quintic move).
-    theta_ref : float
-        The set point, rad.
+        Reference samples the controller is given ahead (its kind's preview of a moving
+        reference; 0 for a step).
     loop : LoopOptions
-        The loop's imperfections: delay, ``manoeuvre.noise_std`` and the ADCs (ideal when
-        the configuration leaves them at their defaults).
+        The loop's imperfections: delay, ``manoeuvre.noise_std`` and the ADCs.
     """
 
-    config: dict[str, Any]
-    truth: RigSpec
-    predictor_rig: RigSpec
-    predictor: Any
-    controller: Any
-    reference: Any
+    run: RunSpec
+    predictor: AssumedModesModel
+    controller: Controller
+    reference: Reference
     preview: int
-    theta_ref: float
-    loop: Any = None
+    loop: LoopOptions
 
-    def __getitem__(self, name: str) -> Any:
-        # Read access by name, as the earlier dict of studies.mismatch.build_case offered.
-        return getattr(self, name)
+    @property
+    def truth(self) -> RigSpec:
+        """The truth's rig."""
+        return self.run.truth
+
+    @property
+    def predictor_rig(self) -> RigSpec:
+        """The rig the designer believes."""
+        return self.run.predictor_rig
+
+    @property
+    def theta_ref(self) -> float:
+        """The set point, rad."""
+        return self.run.theta_ref
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """The run's dict form (its normal form)."""
+        return self.run.to_dict()
+
+
+def _check_run(run: object) -> RunSpec:
+    if not isinstance(run, RunSpec):
+        raise InputTypeError(
+            f"run: expected a RunSpec (RunSpec.from_dict reads a plain dict), got "
+            f"{type(run).__name__}"
+        )
+    return run
 
 
 def quintic_reference(theta_ref: float, move_time: float) -> Callable[[float], float]:
@@ -85,119 +116,104 @@ def quintic_reference(theta_ref: float, move_time: float) -> Callable[[float], f
     return theta
 
 
-def make_plant(config: Mapping[str, Any]) -> Any:
-    """A fresh truth plant of a configuration (``plant``, ``truth``, ``fem_elements``,
-    ``process_modes``): ``FemPlant`` or the paper's linear process ``LinearPlant``."""
-    config = normalise_config(config, check_memory=False)
-    truth = RigSpec.paper().replace(**config["truth"])
-    if config["plant"] == "reduced":
-        from reduced_model import AssumedModesModel, LinearPlant
-
-        return LinearPlant(AssumedModesModel(truth, config["process_modes"]))
-    from fem_plant import FemPlant  # Exudyn is imported only when the FEM is used
-
-    return FemPlant(truth, n_elements=config["fem_elements"])
+def build_plant(run: RunSpec) -> Plant:
+    """A fresh truth plant of ``run`` (its plant kind's ``build``)."""
+    run = _check_run(run)
+    return run.plant.entry.build(run)
 
 
-def _controller(config: dict[str, Any], pred_rig: RigSpec) -> tuple[Any, Any]:
+def build_predictor(run: RunSpec) -> AssumedModesModel:
+    """The controller's continuous-time model: the assumed-modes model of the predictor's
+    rig with the run's modes, coupling (E1), damping (G7) and static correction (S1)."""
     from reduced_model import AssumedModesModel
-    from studies.controllers import make_mpc, make_pi
 
-    pred, ctrl = config["predictor"], config["controller"]
-    model = AssumedModesModel(
-        pred_rig,
-        pred["n_modes"],
-        pred["coupling"],
-        pred["damping"],
-        static_correction=pred["static_correction"],  # film_mechanics: pred_rig's (I6)
+    run = _check_run(run)
+    p = run.predictor
+    return AssumedModesModel(
+        run.predictor_rig,
+        p.n_modes,
+        p.coupling,
+        p.damping,
+        static_correction=p.static_correction,  # film_mechanics: the predictor rig's (I6)
     )
-    if ctrl["kind"] == "pi":
-        return model, make_pi(pred_rig, ctrl["Ts"])
-    controller = make_mpc(
-        pred_rig,
-        model.discretize(ctrl["Ts"]),
-        p=ctrl["p"],
-        m=ctrl["m"],
-        output_weights=ctrl["output_weights"],
-        move_weights=ctrl["move_weights"],
-        **({} if ctrl["tuning"] is None else {"tuning": ctrl["tuning"]}),
-    )
-    return model, controller
 
 
-def make_controller(config: Mapping[str, Any]) -> Any:
-    """The configured controller (``controller``, ``predictor``, ``truth``), designed on the
-    predictor's rig: ``LinearMPC`` on its ZOH model or the symmetric-optimum PI."""
-    config = normalise_config(config, check_memory=False)
-    truth = RigSpec.paper().replace(**config["truth"])
-    return _controller(config, predictor_rig(truth, config["predictor"]))[1]
+def build_controller(run: RunSpec, predictor: AssumedModesModel | None = None) -> Controller:
+    """The run's controller, designed on the predictor's rig (its kind's ``build``)."""
+    run = _check_run(run)
+    ctrl = run.controller
+    model = build_predictor(run) if predictor is None else predictor
+    return ctrl.entry.build(ControllerContext(run.predictor_rig, model, ctrl.Ts, ctrl.settings))
 
 
-def build_run(config: Mapping[str, Any], *, check_memory: bool = True) -> BuiltRun:
-    """Normalise and check a configuration and build its controller and reference.
+def build_run(run: RunSpec, *, memory: bool = True) -> BuiltRun:
+    """Build a run's predictor, controller, reference and loop options.
 
-    Raises :class:`~fem_plant.errors.InputError` naming the dotted key for anything invalid,
-    before any simulation.
+    Parameters
+    ----------
+    run : RunSpec
+        The run (``RunSpec.from_dict`` reads a plain dict).
+    memory : bool
+        Also refuse a run whose record cannot fit in this machine's memory.
+
+    Raises
+    ------
+    InputError
+        Naming the key, for anything the controller's design refuses, before any
+        simulation.
     """
-    config = normalise_config(config, check_memory=check_memory)
-    truth = RigSpec.paper().replace(**config["truth"])
-    pred_rig = predictor_rig(truth, config["predictor"])
-    model, controller = _controller(config, pred_rig)
-    man, ctrl = config["manoeuvre"], config["controller"]
-    theta_ref = math.radians(man["set_point_deg"])
-    k_theta = truth.hub.encoder_gain
-    if man["move_time"] > 0:
-        theta_r = quintic_reference(theta_ref, man["move_time"])
+    run = _check_run(run)
+    if memory:
+        check_memory(run)
+    model = build_predictor(run)
+    controller = build_controller(run, model)
+    man, ctrl = run.manoeuvre, run.controller
+    k_theta = run.truth.hub.encoder_gain
+    reference: Reference
+    if man.move_time > 0:
+        theta_r = quintic_reference(run.theta_ref, man.move_time)
 
         def reference(t: float) -> np.ndarray:
             return np.array([k_theta * theta_r(t), 0.0])
 
-        preview = ctrl["p"] if ctrl["kind"] == "mpc" else 0
+        preview = ctrl.entry.preview(ctrl.settings)
     else:
-        reference = np.array([k_theta * theta_ref, 0.0])  # type: ignore[assignment]
+        reference = np.array([k_theta * run.theta_ref, 0.0])
         preview = 0
     return BuiltRun(
-        config=config,
-        truth=truth,
-        predictor_rig=pred_rig,
+        run=run,
         predictor=model,
         controller=controller,
         reference=reference,
         preview=preview,
-        theta_ref=theta_ref,
-        loop=loop_options(config),
+        loop=run.loop.options(man.noise_std),
     )
 
 
-def simulate_run(built: BuiltRun, plant: Any = None, **kwargs: Any) -> Any:
-    """Simulate a built run: :func:`studies.harness.simulate` with the configuration's
-    duration, Ts, reference (and its preview), loop options and noise seed.
+def simulate_run(built: BuiltRun, plant: Plant | None = None, **kwargs: Any) -> Trajectory:
+    """Simulate a built run: :func:`studies.harness.simulate` with the run's duration, Ts,
+    reference (and its preview), loop options and noise seed.
 
     Parameters
     ----------
     built : BuiltRun
         From :func:`build_run`.
     plant : Plant, optional
-        The truth; default a fresh :func:`make_plant` of the configuration.
+        The truth; default a fresh :func:`build_plant` of the run.
     **kwargs
         Passed on to ``simulate`` (``abort``, ``shape_interval``, ``meta``, ...).
-
-    Returns
-    -------
-    Trajectory
     """
     from studies.harness import simulate
 
-    config = built.config
-    man, ctrl = config["manoeuvre"], config["controller"]
+    run = built.run
     return simulate(
-        make_plant(config) if plant is None else plant,
+        build_plant(run) if plant is None else plant,
         built.controller,
         built.reference,
-        man["duration"],
-        ctrl["Ts"],
+        run.manoeuvre.duration,
+        run.controller.Ts,
         preview=built.preview,
-        seed=man["seed"],
+        seed=run.manoeuvre.seed,
         loop=built.loop,
         **kwargs,
     )

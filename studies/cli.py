@@ -35,9 +35,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     paper.add_argument(
         "--plant",
-        choices=("fem", "reduced", "both"),
         default="both",
-        help="which plant to run on (both)",
+        help="which plant to run on: fem, reduced or both (both)",
     )
     paper.add_argument(
         "--config", type=Path, default=None, help="rig TOML file (fields it omits: the paper's)"
@@ -95,7 +94,9 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="largest study accepted, in cases (100000)",
     )
-    mismatch.add_argument("--plant", choices=("fem", "reduced"), default=None, help="truth plant")
+    mismatch.add_argument(
+        "--plant", default=None, help="truth plant kind (fem, reduced; default the study's)"
+    )
     mismatch.add_argument("--duration", type=float, default=None, help="run length, s")
     mismatch.add_argument("--fem-elements", type=int, default=None, help="FEM mesh elements")
     mismatch.add_argument(
@@ -105,6 +106,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     mismatch.add_argument(
         "--retry-failed", action="store_true", help="recompute the stored cases that failed"
+    )
+    mismatch.add_argument(
+        "--reevaluate",
+        action="store_true",
+        help="evaluate every stored case again from its saved trajectory (metrics, verdict) "
+        "without simulating it; cases whose evaluation is out of date are re-evaluated anyway",
     )
     mismatch.add_argument(
         "--no-recording", action="store_true", help="skip the summary Rerun recording"
@@ -175,7 +182,7 @@ def _mismatch(args: argparse.Namespace) -> int:
     if not args.quiet:
         where = args.scheduler or spec.scheduler
         print(
-            f"study {spec.name}: {spec.n_cases} cases on the {spec.base['plant']} truth, "
+            f"study {spec.name}: {spec.n_cases} cases on the {spec.base.plant.kind} truth, "
             f"{'Dask scheduler ' + where if where else 'local'}; results in {out}",
             file=sys.stderr,
         )
@@ -191,6 +198,7 @@ def _mismatch(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             save_trajectories=not args.no_trajectories,
             retry_failed=args.retry_failed,
+            reevaluate=args.reevaluate,
             connect_timeout=args.connect_timeout,
             worker_timeout=args.worker_timeout,
             on_case=on_case,
@@ -198,9 +206,11 @@ def _mismatch(args: argparse.Namespace) -> int:
     report = write_report(out, recording=not args.no_recording)
     if not args.quiet:
         counts = results.counts
+        again = f", {results.reevaluated} re-evaluated" if results.reevaluated else ""
         print(
             f"{results.saved} cases: {counts['ok']} ok, {counts['unstable']} unstable, "
-            f"{counts['failed']} failed ({results.computed} computed now); report: {report}",
+            f"{counts['failed']} failed ({results.computed} computed now{again}); "
+            f"report: {report}",
             file=sys.stderr,
         )
     return 0
@@ -225,21 +235,28 @@ def _study_stream(
 
 def _paper(args: argparse.Namespace) -> int:
     from fem_plant.rig import RigSpec
-    from studies.config import check_record_memory, whole_samples
     from studies.outdir import prepare_folder
-    from studies.paper import PaperSetup, run_paper
+    from studies.paper import PAPER_PLANTS, PaperSetup, run_paper
 
+    if args.plant not in (*PAPER_PLANTS, "both"):
+        raise InputError(
+            f"--plant: must be one of {[*PAPER_PLANTS, 'both']}, got {args.plant!r}"
+        )
     rig = RigSpec.from_toml(args.config) if args.config is not None else RigSpec.paper()
     extra = {}
     if args.duration is not None:
         if not (args.duration > 0 and args.duration < float("inf")):
             raise InputError(f"--duration: must be a positive time in s, got {args.duration}")
-        paper = PaperSetup(rig)  # the paper's Ts and horizon
-        whole_samples("--duration", args.duration, paper.Ts, ts_key="Ts")
-        check_record_memory("--duration", args.duration, paper.Ts, paper.p)
         extra = {"closed_loop_duration": args.duration, "open_loop_duration": args.duration}
-    setup = PaperSetup(rig, **extra)
-    plants = ("reduced", "fem") if args.plant == "both" else (args.plant,)
+    try:
+        setup = PaperSetup(rig, **extra)
+    except InputError as err:
+        text = str(err)
+        for name in extra:  # the setup's durations are the one option here
+            if text.startswith(f"{name}: "):
+                raise type(err)(f"--duration: {text.split(': ', 1)[1]}") from None
+        raise
+    plants = PAPER_PLANTS if args.plant == "both" else (args.plant,)
     if args.connect is not None:
         from studies.recording import probe_viewer
 

@@ -2,7 +2,7 @@
 
 :mod:`mpc.analysis` knows no rig; this module puts it to work on rigs: the MPC designed on a
 predictor whose parameter is off by ``error`` (``value_predictor = value_truth * (1 +
-error)``, the convention and the names of :data:`studies.mismatch.case.PARAMETER_ERRORS`)
+error)``, the convention and the names of :data:`studies.predictor.PARAMETER_ERRORS`)
 is closed around an N-mode reduced model of the truth, and the closed loop's spectral
 radius tells stable from unstable. :func:`predicted_boundary` finds the errors where it
 changes; ``docs/controller.md`` ("The loop's linear analysis") compares them with the FEM
@@ -22,13 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from fem_plant.errors import InputError
 from fem_plant.rig import RigSpec
 from mpc import KalmanEstimator, LinearMPC
 from mpc.analysis import ClosedLoop, close_loop, linear_controller, stability_boundary
 from reduced_model import AssumedModesModel
 from studies.controllers import make_mpc
-from studies.mismatch.case import PARAMETER_ERRORS
+from studies.predictor import predictor_rig
 
 __all__ = [
     "DESIGN_PLANT_ERRORS",
@@ -50,21 +49,6 @@ DESIGN_PLANT_ERRORS: tuple[dict[str, float], ...] = (
     {"hub_inertia": -0.3},
     {"hub_inertia": 0.5},
 )
-
-
-def _predictor_rig(truth: RigSpec, errors: dict[str, float]) -> RigSpec:
-    changes: dict[str, Any] = {}
-    for name, error in errors.items():
-        if name not in PARAMETER_ERRORS:
-            raise InputError(f"errors.{name}: unknown parameter; one of {sorted(PARAMETER_ERRORS)}")
-        record, field = PARAMETER_ERRORS[name]
-        if record is None:
-            changes[field] = getattr(truth, field) * (1.0 + error)
-        else:
-            changes.setdefault(record, {})[field] = getattr(getattr(truth, record), field) * (
-                1.0 + error
-            )
-    return truth.replace(**changes)
 
 
 def previous_defaults_mpc(rig: RigSpec, model: Any) -> LinearMPC:
@@ -106,7 +90,7 @@ def closed_loop_with_errors(
     truth : RigSpec
         The true rig; its ``truth_modes``-mode reduced model is the plant.
     errors : dict
-        Relative predictor errors by :data:`~studies.mismatch.case.PARAMETER_ERRORS` name.
+        Relative predictor errors by :data:`~studies.predictor.PARAMETER_ERRORS` name.
     truth_modes, predictor_modes : int
         Modes of the plant model (default 8) and of the predictor (default 1).
     truth_damping : {"stiffness", "modal"}
@@ -117,7 +101,7 @@ def closed_loop_with_errors(
         ``controller(predictor_rig, predictor_model) -> LinearMPC`` (default
         :func:`studies.controllers.make_mpc`).
     """
-    rig = _predictor_rig(truth, errors)
+    rig = predictor_rig(truth, errors)
     pred = AssumedModesModel(rig, predictor_modes).discretize(Ts)
     plant = AssumedModesModel(truth, truth_modes, damping=truth_damping).discretize(Ts)
     return close_loop(linear_controller(controller(rig, pred)), plant)
@@ -137,7 +121,7 @@ def predicted_boundary(
     ----------
     truth : RigSpec
     parameter : str
-        A :data:`~studies.mismatch.case.PARAMETER_ERRORS` name, e.g. ``"bending_stiffness"``.
+        A :data:`~studies.predictor.PARAMETER_ERRORS` name, e.g. ``"bending_stiffness"``.
     values : sequence of float
         Increasing grid of relative errors (> -1) bracketing the boundary.
     fixed : dict, optional
@@ -172,12 +156,12 @@ def plant_error_loops(
     The other framing of :func:`closed_loop_with_errors`: the predictor is the nominal
     rig's and each plant is the ``plant_modes``-mode reduced model (modal damping, the
     paper's process) of ``rig`` with ``value * (1 + error)`` (names of
-    :data:`~studies.mismatch.case.PARAMETER_ERRORS`).
+    :data:`~studies.predictor.PARAMETER_ERRORS`).
     """
     pred = AssumedModesModel(rig, predictor_modes).discretize(Ts)
     K = linear_controller(controller(rig, pred))
     return [
-        close_loop(K, AssumedModesModel(_predictor_rig(rig, e), plant_modes).discretize(Ts))
+        close_loop(K, AssumedModesModel(predictor_rig(rig, e), plant_modes).discretize(Ts))
         for e in plant_errors
     ]
 

@@ -41,7 +41,7 @@ import numpy as np
 from fem_plant.errors import InputError, InputTypeError
 from fem_plant.rig import RigSpec
 from mpc.errors import under
-from mpc.validation import check_integer, check_real, is_numeric_array, is_real
+from mpc.validation import check_integer, check_real, is_numeric_array, is_real, type_error
 
 __all__ = [
     "DELAY_ROUNDING",
@@ -118,7 +118,7 @@ class Quantizer:
         level is ``upper - step`` (as a converter's highest code). A range symmetric about
         0 (e.g. -10..10 V) has 0 V as a level.
         """
-        bits = check_integer("bits", bits, minimum=1, maximum=MAX_BITS, type_error=_type_error)
+        bits = check_integer("bits", bits, minimum=1, maximum=MAX_BITS, type_error=type_error)
         lo, hi = _number("range", lower), _number("range", upper)
         if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
             raise InputError(
@@ -217,7 +217,7 @@ class LoopOptions:
     quantizers: Mapping[str, Quantizer] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        delay = check_real("delay", self.delay, type_error=_type_error)
+        delay = check_real("delay", self.delay, type_error=type_error)
         if delay < 0.0:
             raise InputError(f"delay: must be a non-negative finite time in s, got {self.delay!r}")
         object.__setattr__(self, "delay", delay)
@@ -291,9 +291,6 @@ class LoopOptions:
         except InputError as err:
             raise under(path, err) from None
 
-
-def _type_error(name: str, reason: str) -> InputError:
-    return InputTypeError(f"{name}: {reason}")
 
 
 def _number(name: str, value: Any) -> float:

@@ -20,20 +20,46 @@ import numpy as np
 
 from fem_plant.errors import InputError
 from fem_plant.rig import RigSpec
+from mpc.validation import check_real, check_time
 from reduced_model import AssumedModesModel, clamped_free_roots
-from studies import build
 from studies.beam_drawing import with_beam_shape
-from studies.config import check_record_memory, normalise_config, whole_samples
-from studies.harness import OpenLoop, simulate
+from studies.build import build_controller, build_plant, build_run, simulate_run
+from studies.harness import Controller, OpenLoop, simulate
 from studies.metrics import metric_units, positioning_metrics
 from studies.outdir import prepare_folder
 from studies.plant import Plant
 from studies.progress import Progress
+from studies.run import RunSpec, check_memory
 from studies.trajectory import Trajectory
 
-__all__ = ["PLANT_KINDS", "PaperSetup", "make_paper_controllers", "make_plant", "run_paper"]
+__all__ = [
+    "PAPER_CONTROLLERS",
+    "PAPER_PLANTS",
+    "PaperSetup",
+    "make_paper_controllers",
+    "make_plant",
+    "run_paper",
+]
 
-PLANT_KINDS = ("reduced", "fem")
+#: The paper's plants: its own reduced 'process' model and, beside it, the FEM truth.
+PAPER_PLANTS = ("reduced", "fem")
+#: The paper's controllers: the MPC and the PI baseline it compares it with (Figs. 6-8);
+#: Fig. 8 shows the first one's voltages.
+PAPER_CONTROLLERS = ("mpc", "pi")
+_MPC = PAPER_CONTROLLERS[0]
+#: How the figures draw each of the paper's controllers (the paper: MPC line, PI dashed).
+_DASH = {"mpc": "-", "pi": "--"}
+#: A run key of the setup's fields: its errors name the setup's field, not the run's key.
+_SETUP_FIELDS = {
+    "controller.Ts": "Ts",
+    "controller.p": "p",
+    "controller.m": "m",
+    "manoeuvre.set_point_deg": "set_point_deg",
+    "manoeuvre.duration": "closed_loop_duration",
+    "process_modes": "process_modes",
+    "predictor.n_modes": "predictor_modes",
+    "fem_elements": "fem_elements",
+}
 
 # Table I of the paper as printed (lambda_i L and omega_i in rad/s).
 TABLE_I_PRINTED = {
@@ -88,32 +114,25 @@ class PaperSetup:
 
     def __post_init__(self) -> None:
         if not isinstance(self.rig, RigSpec):
-            raise InputError(f"rig must be a RigSpec, got {type(self.rig).__name__}")
-        for name in ("Ts", "closed_loop_duration", "open_loop_duration", "shape_interval"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise InputError(f"{name} must be a positive time in s, got {value!r}")
-        for name in ("process_modes", "predictor_modes", "p", "m"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise InputError(f"{name} must be an integer >= 1, got {value!r}")
-        if self.m > self.p:
-            raise InputError(f"m must not exceed p, got m = {self.m}, p = {self.p}")
-        if not (math.isfinite(self.set_point_deg) and self.set_point_deg != 0.0):
-            raise InputError(f"set_point_deg must be finite and non-zero, got {self.set_point_deg}")
-        if self.fem_elements is not None and (
-            isinstance(self.fem_elements, bool)
-            or not isinstance(self.fem_elements, int)
-            or self.fem_elements < 1
-        ):
-            raise InputError(f"fem_elements must be an integer >= 1, got {self.fem_elements!r}")
-        for name, horizon in (("closed_loop_duration", self.p), ("open_loop_duration", None)):
-            whole_samples(name, getattr(self, name), self.Ts, ts_key="Ts")
-            check_record_memory(name, getattr(self, name), self.Ts, horizon)
-        normalise_config(self.config("fem", "mpc"))  # every key as the studies check it
+            raise InputError(f"rig: must be a RigSpec, got {type(self.rig).__name__}")
+        # What is not a run's (the open-loop tests, the recording's frames) is checked here;
+        # the rest by the runs' own description.
+        for name in ("open_loop_duration", "shape_interval"):
+            check_time(name, getattr(self, name))
+        for name in ("motor_step_voltage", "actuator_step_voltage"):
+            check_real(name, getattr(self, name))
+        run = self.run()
+        for plant, controller in ((p, c) for p in PAPER_PLANTS for c in PAPER_CONTROLLERS):
+            self.run(plant, controller)
+        for name, duration in (("closed_loop_duration", self.closed_loop_duration),
+                               ("open_loop_duration", self.open_loop_duration)):  # fmt: skip
+            try:
+                check_memory(run.with_changes({"manoeuvre.duration": duration}))
+            except InputError as err:
+                raise _setup_error(err, name) from None
 
-    def config(self, plant: str, controller: str = "mpc") -> dict[str, Any]:
-        """The run configuration (:mod:`studies.config`) of one of the paper's runs.
+    def run(self, plant: str = "fem", controller: str = _MPC) -> RunSpec:
+        """The description of one of the paper's runs (:class:`studies.run.RunSpec`).
 
         Parameters
         ----------
@@ -125,19 +144,29 @@ class PaperSetup:
         The predictor is the rig itself (no parameter errors, the rig's tip mass known to
         the designer) with ``predictor_modes`` modes; the manoeuvre is the closed-loop
         positioning run to ``set_point_deg``.
+
+        Raises
+        ------
+        InputError
+            Naming this setup's field (``Ts``, ``p``, ``closed_loop_duration``, ...).
         """
-        return {
-            "plant": plant,
-            "fem_elements": self.fem_elements,
-            "process_modes": self.process_modes,
-            "truth": self.rig.to_dict(),
-            "predictor": {"n_modes": self.predictor_modes, "tip_mass": self.rig.tip_mass},
-            "controller": {"kind": controller, "Ts": self.Ts, "p": self.p, "m": self.m},
-            "manoeuvre": {
-                "set_point_deg": self.set_point_deg,
-                "duration": self.closed_loop_duration,
-            },
-        }
+        try:
+            return RunSpec.from_dict(
+                {
+                    "plant": plant,
+                    "fem_elements": self.fem_elements,
+                    "process_modes": self.process_modes,
+                    "truth": self.rig,
+                    "predictor": {"n_modes": self.predictor_modes, "tip_mass": self.rig.tip_mass},
+                    "controller": {"kind": controller, "Ts": self.Ts, "p": self.p, "m": self.m},
+                    "manoeuvre": {
+                        "set_point_deg": self.set_point_deg,
+                        "duration": self.closed_loop_duration,
+                    },
+                }
+            )
+        except InputError as err:
+            raise _setup_error(err) from None
 
     @property
     def set_point_rad(self) -> float:
@@ -150,25 +179,46 @@ class PaperSetup:
         return np.array([self.rig.hub.encoder_gain * self.set_point_rad, 0.0])
 
 
+def _setup_error(err: InputError, key: str | None = None) -> InputError:
+    """A run's error under the setup's field name (``controller.Ts: ...`` -> ``Ts: ...``)."""
+    text = str(err)
+    found, _, rest = text.partition(": ")
+    name = key or _SETUP_FIELDS.get(found)
+    return type(err)(f"{name}: {rest}") if name and rest else err
+
+
+def _check_plant(kind: str) -> str:
+    if kind not in PAPER_PLANTS:
+        raise InputError(f"plant: must be one of {list(PAPER_PLANTS)}, got {kind!r}")
+    return kind
+
+
 def make_plant(kind: str, setup: PaperSetup) -> Plant:
     """A fresh plant: ``"reduced"`` (the paper's N-mode process) or ``"fem"`` (the truth);
-    :func:`studies.build.make_plant` of :meth:`PaperSetup.config`."""
-    if kind not in PLANT_KINDS:
-        raise InputError(f"plant must be one of {PLANT_KINDS}, got {kind!r}")
+    :func:`studies.build.build_plant` of :meth:`PaperSetup.run`."""
     # The reduced process also reports its modal beam shape, for the recording's beam view.
-    return with_beam_shape(build.make_plant(setup.config(kind)))  # type: ignore[return-value]
+    plant = build_plant(setup.run(_check_plant(kind)))
+    return with_beam_shape(plant)  # type: ignore[arg-type,return-value]
 
 
-def make_paper_controllers(setup: PaperSetup) -> dict[str, Any]:
+def make_paper_controllers(setup: PaperSetup) -> dict[str, Controller]:
     """The paper's two controllers: the MPC on the 1-mode predictor, and the PI baseline
-    (:func:`studies.build.make_controller` of :meth:`PaperSetup.config`)."""
-    return {name: build.make_controller(setup.config("reduced", name)) for name in ("mpc", "pi")}
+    (:func:`studies.build.build_controller` of :meth:`PaperSetup.run`)."""
+    return {name: build_controller(setup.run("reduced", name)) for name in PAPER_CONTROLLERS}
+
+
+def _label(kind: str) -> str:
+    """A kind's name in legends, figures and the summary (its registry label)."""
+    from studies.registry import CONTROLLERS, PLANTS
+
+    entry = CONTROLLERS.get(kind) or PLANTS.get(kind)
+    return entry.label if entry is not None else kind
 
 
 def run_paper(
     setup: PaperSetup,
     out_dir: str | Path,
-    plants: Sequence[str] = PLANT_KINDS,
+    plants: Sequence[str] = PAPER_PLANTS,
     *,
     quiet: bool = False,
     spawn: bool = False,
@@ -202,12 +252,9 @@ def run_paper(
         from studies.recording import probe_viewer
 
         probe_viewer(connect)  # a viewer that is not there fails before any work
-    plants = tuple(plants)
-    for kind in plants:
-        if kind not in PLANT_KINDS:
-            raise InputError(f"plant must be one of {PLANT_KINDS}, got {kind!r}")
+    plants = tuple(_check_plant(kind) for kind in plants)
     if not plants:
-        raise InputError("plants must name at least one plant")
+        raise InputError("plants: must name at least one plant")
     out = prepare_folder(out_dir, "out_dir")
     prepare_folder(out / "runs", "out_dir")
     wall0 = time.perf_counter()
@@ -233,7 +280,11 @@ def run_paper(
         "open_loop_motor": (setup.motor_step_voltage, 0.0),
         "open_loop_actuator": (0.0, setup.actuator_step_voltage),
     }
-    controllers = make_paper_controllers(setup)  # reset by every run, so shared by the plants
+    built = {
+        (kind, name): build_run(setup.run(kind, name), memory=False)
+        for kind in plants
+        for name in PAPER_CONTROLLERS
+    }
 
     reported = {"samples": 0}  # of the current run, on the bar
 
@@ -254,7 +305,7 @@ def run_paper(
         out / "paper.rrd",
         rig,
         set_point=setup.set_point_rad,
-        plan=[f"{k}/{r}" for k in plants for r in (*open_loop, "mpc", "pi")],
+        plan=[f"{k}/{r}" for k in plants for r in (*open_loop, *PAPER_CONTROLLERS)],
         spawn=spawn,
         connect=connect,
     )
@@ -277,15 +328,12 @@ def run_paper(
                 )
                 recording.add(key, traj)
                 finish(key, traj, samples["open"])
-            for ctrl_name in ("mpc", "pi"):
-                prog.stage(f"{kind}: {ctrl_name.upper()} to {setup.set_point_deg:g} deg")
+            for ctrl_name in PAPER_CONTROLLERS:
+                prog.stage(f"{kind}: {_label(ctrl_name)} to {setup.set_point_deg:g} deg")
                 key = f"{kind}/{ctrl_name}"
-                traj = simulate(
+                traj = simulate_run(  # the run's reference, duration, Ts, loop, seed
+                    built[kind, ctrl_name],
                     make_plant(kind, setup),
-                    controllers[ctrl_name],
-                    setup.reference,
-                    setup.closed_loop_duration,
-                    setup.Ts,
                     shape_interval=setup.shape_interval,
                     meta={"plant": kind, "run": ctrl_name, "set_point_rad": setup.set_point_rad},
                     progress=advance,
@@ -297,7 +345,7 @@ def run_paper(
     metrics = {
         key: positioning_metrics(traj, setup.set_point_rad, rig.amplifier)
         for key, traj in runs.items()
-        if key.split("/")[1] in ("mpc", "pi")
+        if key.split("/")[1] in PAPER_CONTROLLERS
     }
     for key, traj in runs.items():
         traj.save(out / "runs" / f"{key.replace('/', '_')}.npz")
@@ -394,8 +442,17 @@ def _columns_csv(path: Path, columns: dict[str, tuple[np.ndarray, np.ndarray]]) 
     np.savetxt(path, np.column_stack(data), delimiter=",", header=header, comments="", fmt="%.10g")
 
 
+#: The colours of the paper's plants in the figures (the paper's process blue, the truth red).
 _STYLE = {"reduced": {"color": "tab:blue"}, "fem": {"color": "tab:red"}}
-_LABEL = {"reduced": "4-mode reduced process", "fem": "FEM truth"}
+
+
+def _plant_label(kind: str, setup: PaperSetup) -> str:
+    """A paper plant's name in figures and paragraphs: its registry label, with the model's
+    modes for the reduced process (``"4-mode reduced process"``, ``"FEM truth"``)."""
+    from studies.registry import PLANTS
+
+    entry = PLANTS[kind]
+    return f"{setup.process_modes}-mode {entry.label}" if entry.approximate else entry.label
 
 
 def _write_figures(
@@ -415,7 +472,7 @@ def _write_figures(
         _columns_csv(out / f"{name}.csv", columns)
         written.append(name)
 
-    label = _LABEL | {"reduced": f"{setup.process_modes}-mode reduced process"}
+    label = {kind: _plant_label(kind, setup) for kind in plants}
     for fig_name, run, title in (
         ("fig4_motor_step", "open_loop_motor", f"{setup.motor_step_voltage:g} V motor step"),
         (
@@ -441,7 +498,6 @@ def _write_figures(
             ax.grid(alpha=0.3)
         save(fig, fig_name, cols)
 
-    dash = {"mpc": "-", "pi": "--"}
     for fig_name, signal, scale, ylabel in (
         ("fig6_joint_angle", "theta", 180.0 / math.pi, "joint angle theta (deg)"),
         ("fig7_tip_displacement", "tip_deflection", 1e3, "tip displacement w(L) (mm)"),
@@ -449,13 +505,13 @@ def _write_figures(
         fig, ax = plt.subplots(figsize=(7, 4))
         cols = {}
         for kind in plants:
-            for ctrl in ("mpc", "pi"):
+            for ctrl in PAPER_CONTROLLERS:
                 tr = runs[f"{kind}/{ctrl}"]
                 ax.plot(
                     tr.time,
                     tr.signals[signal] * scale,
-                    dash[ctrl],
-                    label=f"{ctrl.upper()}, {label[kind]}",
+                    _DASH[ctrl],
+                    label=f"{_label(ctrl)}, {label[kind]}",
                     **_STYLE[kind],
                 )
                 cols[f"{kind}_{ctrl}_{signal}"] = (tr.time, tr.signals[signal])
@@ -472,7 +528,7 @@ def _write_figures(
     cols = {}
     amp = setup.rig.amplifier
     for kind in plants:
-        tr = runs[f"{kind}/mpc"]
+        tr = runs[f"{kind}/{_MPC}"]
         ax1.step(tr.sample_time, tr.command[:, 0], where="post", label=label[kind], **_STYLE[kind])
         ax2.step(tr.sample_time, tr.command[:, 1], where="post", label=label[kind], **_STYLE[kind])
         cols[f"{kind}_v_m_V"] = (tr.sample_time, tr.command[:, 0])
@@ -552,7 +608,8 @@ def _paragraphs(
         for kind in plants:
             tr = runs[f"{kind}/{run}"]
             parts.append(
-                f"{_LABEL[kind]}: theta({tr.time[-1]:.1f} s) = {tr.theta[-1]:.4g} rad, "
+                f"{_plant_label(kind, setup)}: theta({tr.time[-1]:.1f} s) = "
+                f"{tr.theta[-1]:.4g} rad, "
                 f"peak |v_oc| = {np.max(np.abs(tr.signals['v_oc'])) * 1e3:.3g} mV, "
                 f"peak |w(L)| = {np.max(np.abs(tr.tip_deflection)) * 1e3:.3g} mm"
             )
@@ -590,17 +647,17 @@ def _paragraphs(
     ):
         parts = []
         for kind in plants:
-            for ctrl in ("mpc", "pi") if fig != "fig8_mpc_voltages" else ("mpc",):
+            for ctrl in PAPER_CONTROLLERS if fig != "fig8_mpc_voltages" else (_MPC,):
                 m = metrics[f"{kind}/{ctrl}"]
                 vals = ", ".join(f"{k} = {_fmt(m[k])}" for k in keys)
-                parts.append(f"{ctrl.upper()} on the {_LABEL[kind]}: {vals}")
+                parts.append(f"{_label(ctrl)} on the {_plant_label(kind, setup)}: {vals}")
         text[fig] = "; ".join(parts) + "."
         if fig == "fig7_tip_displacement":
             for kind in plants:
-                mpc, pi = metrics[f"{kind}/mpc"], metrics[f"{kind}/pi"]
+                mpc, pi = (metrics[f"{kind}/{c}"] for c in PAPER_CONTROLLERS)
                 if pi["residual_vibration_m"] > 0 and pi["peak_tip_deflection_m"] > 0:
                     text[fig] += (
-                        f" On the {_LABEL[kind]} the MPC's peak tip deflection is "
+                        f" On the {_plant_label(kind, setup)} the MPC's peak tip deflection is "
                         f"{mpc['peak_tip_deflection_m'] / pi['peak_tip_deflection_m']:.2f} x "
                         f"the PI's and its residual vibration "
                         f"{mpc['residual_vibration_m'] / pi['residual_vibration_m']:.3f} x."

@@ -16,9 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from studies.metrics import metric_units
-from studies.mismatch import StudySpec, run_case
+from studies.mismatch import MODEL_VERSION, StudySpec, evaluation_key, run_case
 
-CODE = "testfolder00"
+#: The model version of fabricated results: none the code has (their cases are stale).
+FABRICATED = 0
 
 
 def _study_json(spec: StudySpec, old_format: bool) -> dict[str, Any]:
@@ -26,7 +27,7 @@ def _study_json(spec: StudySpec, old_format: bool) -> dict[str, Any]:
     data: dict[str, Any] = {
         "name": spec.name,
         "description": spec.description,
-        "base": spec.base,
+        "base": spec.base.to_dict(),
         "grid": spec.grid,
         "monte_carlo": spec.monte_carlo,
         "metrics": list(spec.metrics),
@@ -62,7 +63,9 @@ def run_folder(
             continue
         done.add(case.case_id)
         result, traj = run_case(case.config, return_trajectory=True, shape_interval=shape_interval)
-        result = dict(result, label=case.label, code=CODE)
+        result = dict(
+            result, label=case.label, model_version=MODEL_VERSION, evaluation=evaluation_key()
+        )
         if not old_format:
             traj.save(out / "cases" / f"{case.case_id}.npz")
             result.update(variation=case.variation, trajectory=f"{case.case_id}.npz")
@@ -103,7 +106,7 @@ def fabricated_folder(
             "reason": None if st == "ok" else f"{st}: fabricated",
             "metrics": metrics(case.variation),
             "wall_time_s": 0.01,
-            "code": CODE,
+            "model_version": FABRICATED,
         }
         if not old_format:
             result.update(variation=case.variation, trajectory=None)

@@ -236,6 +236,7 @@ def test_the_imperfections_study_s_failing_delay_completes_in_closed_loop() -> N
     # computational delay. The FEM failed at t = 0.50 s; 0.6 s now completes, with the hub
     # on its way to the set point (PI: 0.57 rad at 0.5 s).
     from studies.build import build_run, simulate_run
+    from studies.run import RunSpec
 
     config = {
         "plant": "fem",
@@ -243,7 +244,7 @@ def test_the_imperfections_study_s_failing_delay_completes_in_closed_loop() -> N
         "manoeuvre": {"set_point_deg": 57.0, "duration": 0.6},
         "loop": {"delay": 0.00803},
     }
-    run = simulate_run(build_run(config))
+    run = simulate_run(build_run(RunSpec.from_dict(config)))
     assert run.completed, run.error
     assert 0.3 < run.signals["theta"][-1] < math.radians(57.0)
 

@@ -14,13 +14,13 @@ import pytest
 import studies.mismatch.case as case_module
 from fem_plant.errors import InputError, InputTypeError
 from studies.mismatch import (
-    DEFAULT_CASE,
     case_id,
     load_study,
     run_case,
     run_study,
     study_from_dict,
 )
+from studies.run import RunSpec
 
 # Timing metrics measure this machine, not the case; everything else is deterministic.
 TIMING = {"qp_time_median_us", "qp_time_p99_us", "qp_time_max_us"}
@@ -86,19 +86,20 @@ def test_study_expands_grid_with_nominal_first(tmp_path) -> None:
     assert all(v == 0.0 for k, v in errors.items() if k != "bending_stiffness")
     assert cases[0].config["plant"] == "reduced" and cases[0].config["manoeuvre"]["duration"] == 2.0
     # Defaults fill everything the file omits.
-    assert cases[0].config["controller"] == DEFAULT_CASE["controller"]
+    assert cases[0].config["controller"] == RunSpec().to_dict()["controller"]
 
 
-def _count_runs(monkeypatch) -> list[dict]:
-    """Record the configurations run_case is called with (cases run in this process)."""
-    seen: list[dict] = []
-    real = case_module.run_case
+def _count_runs(monkeypatch) -> list[RunSpec]:
+    """Record the runs simulated (cases run in this process): every simulation of a case,
+    by the study engine's case function or by run_case, goes through case._simulate."""
+    seen: list[RunSpec] = []
+    real = case_module._simulate
 
-    def counting(config, **kwargs):
-        seen.append(config)
-        return real(config, **kwargs)
+    def counting(run, shape_interval):
+        seen.append(run)
+        return real(run, shape_interval)
 
-    monkeypatch.setattr(case_module, "run_case", counting)
+    monkeypatch.setattr(case_module, "_simulate", counting)
     return seen
 
 
@@ -125,8 +126,9 @@ def test_nominal_in_the_grid_is_not_run_twice(tmp_path, monkeypatch) -> None:
         ({"truth.tip_mass": [0, 0.0, 0.01]}, 2),
         # A truth value equal to the paper rig's default is the nominal case.
         ({"truth.hub.torque_constant": [0.06, 0.1]}, 2),
-        # fem_elements = 16 is the plant's default mesh: the nominal.
-        ({"fem_elements": [16, 8]}, 2),
+        # fem_elements = 16 is the FEM's default mesh: the nominal (with the plant varied:
+        # a mesh is a setting of the FEM plant kind, not of the reduced process).
+        ({"plant": ["reduced", "fem"], "fem_elements": [16, 8]}, 3),
         # A parameter error of zero is no error; weights 1 and [1, 1] are one value.
         ({"predictor.errors.hub_inertia": [0, -0.0, 0.1]}, 2),
         ({"controller.output_weights": [1, [1, 1], [1.0, 1.0]]}, 2),
@@ -137,6 +139,26 @@ def test_case_identity_is_the_normalised_configuration(grid, n_cases) -> None:
     cases = spec.cases()
     assert len(cases) == spec.n_cases == n_cases
     assert len({c.case_id for c in cases}) == n_cases
+
+
+def test_a_setting_of_another_kind_is_refused_unless_the_kind_varies_too() -> None:
+    """A reduced process has no mesh, a PI no horizon: varying them alone changes nothing,
+    so the study is refused naming the key; with the kind varied too it is a real axis."""
+    with pytest.raises(InputError, match=r"^grid\.fem_elements: not a setting of the base's "
+                       r"plant 'reduced'"):  # fmt: skip
+        study_from_dict({"name": "x", "plant": "reduced", "grid": {"fem_elements": [8, 16]}})
+    with pytest.raises(InputError, match=r"^grid\.controller\.p: not a setting of the base's "
+                       r"controller\.kind 'pi'"):  # fmt: skip
+        study_from_dict(
+            {"name": "x", "plant": "reduced", "controller": {"kind": "pi"},
+             "grid": {"controller.p": [50, 70]}}
+        )  # fmt: skip
+    spec = study_from_dict(
+        {"name": "x", "plant": "reduced", "controller": {"kind": "pi"},
+         "grid": {"controller.kind": ["pi", "mpc"], "controller.p": [50, 70]}}
+    )  # fmt: skip
+    # pi (one case: p is not its setting), mpc at p = 50 and at p = 70.
+    assert spec.n_cases <= 4 and len(spec.cases()) == 3
 
 
 def test_case_id_of_a_partial_configuration_is_that_of_its_normal_form() -> None:
@@ -252,11 +274,15 @@ seed = 3
         ('name = "x"\n[manoeuvre]\nseed = -5\n', "manoeuvre.seed: must be an integer >= 0, got -5"),
         (
             'name = "x"\n[manoeuvre]\nnoise_std = [-1, "a"]\n',
-            "manoeuvre.noise_std: must be 2 numbers >= 0",
+            "manoeuvre.noise_std: must be numbers >= 0 in V, one per plant output",
         ),
         (
             'name = "x"\n[manoeuvre]\nnoise_std = [nan, 0]\n',
-            "manoeuvre.noise_std: must be 2 numbers >= 0",
+            "manoeuvre.noise_std: must be numbers >= 0 in V, one per plant output",
+        ),
+        (
+            'name = "x"\n[manoeuvre]\nnoise_std = [1e-3]\n',
+            r"manoeuvre.noise_std: must be 2 numbers >= 0 in V \(one per output of the 'fem'",
         ),
         ('name = "x"\nprocess_modes = 0\n', "process_modes: must be an integer >= 1, got 0"),
         ('name = "x"\nfem_elements = 0\n', "fem_elements: must be an integer >= 1, got 0"),
@@ -334,9 +360,11 @@ def test_the_static_correction_key_reaches_the_predictor() -> None:
     discrete predictor carries the previous input (2 more states), the default does not."""
     from studies.build import build_run
 
-    plain = build_run({"plant": "reduced", "predictor": {"n_modes": 2}})
+    plain = build_run(RunSpec.from_dict({"plant": "reduced", "predictor": {"n_modes": 2}}))
     corrected = build_run(
-        {"plant": "reduced", "predictor": {"n_modes": 2, "static_correction": True}}
+        RunSpec.from_dict(
+            {"plant": "reduced", "predictor": {"n_modes": 2, "static_correction": True}}
+        )
     )
     assert plain.predictor.static_correction is False
     assert corrected.predictor.static_correction is True
@@ -390,14 +418,14 @@ def test_deliberately_unstable_case_is_classified(tmp_path) -> None:
 def test_failed_case_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch) -> None:
     spec = load_study(_study(tmp_path, TINY))
     bad = spec.cases()[2].case_id
-    real = case_module.run_case
+    real = case_module._simulate
 
-    def flaky(config, **kwargs):
-        if case_id(config) == bad:
+    def flaky(run, shape_interval):
+        if run.run_id() == bad:
             raise RuntimeError("Newton iteration did not converge at t = 0.42 s")
-        return real(config, **kwargs)
+        return real(run, shape_interval)
 
-    monkeypatch.setattr(case_module, "run_case", flaky)
+    monkeypatch.setattr(case_module, "_simulate", flaky)
     results = run_study(spec, tmp_path / "out", workers=1, progress=False)
     statuses = {r["case_id"]: r["status"] for r in results}
     assert statuses[bad] == "failed"
@@ -536,7 +564,7 @@ def test_results_of_other_code_are_recomputed(tmp_path, monkeypatch) -> None:
     run_study(spec, out, workers=1, progress=False)
     stale = out / "cases" / f"{spec.cases()[1].case_id}.json"
     data = json.loads(stale.read_text())
-    data["code"] = "000000000000"
+    data["model_version"] = 0  # simulated with an earlier model
     stale.write_text(json.dumps(data))
     seen = _count_runs(monkeypatch)
     run_study(spec, out, workers=1, progress=False)

@@ -2,7 +2,7 @@
 
 Reference: the case files themselves (the table must hold exactly what they say), on a
 real study of the reduced truth with ok, unstable and failed cases (the failed one from
-the runner's own failure path, run_case_safely); and folders in the layout of before the
+the runner's own failure path); and folders in the layout of before the
 trajectories were saved, which must load too.
 """
 
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from study_folders import CODE, fabricated_folder, full_metrics, run_folder
+from study_folders import FABRICATED, fabricated_folder, full_metrics, run_folder
 
 import studies.mismatch.case
 from fem_plant.errors import RunError
@@ -29,7 +29,6 @@ from studies.mismatch import (
     SkippedCaseWarning,
     load_results,
     read_study,
-    run_case_safely,
     study_from_dict,
     write_tables,
 )
@@ -38,7 +37,7 @@ from studies.trajectory import Trajectory
 SENSOR = "predictor.errors.sensor_coefficient"
 KU = "predictor.errors.torque_constant"
 FIRST = ["case_id", "label", "nominal", "status", "reason"]
-LAST = ["wall_time_s", "trajectory", "code"]
+LAST = ["wall_time_s", "trajectory", "model_version", "evaluation"]
 
 
 def _spec(name: str, **extra):
@@ -52,7 +51,8 @@ def study(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A 3 x 2 grid on the reduced truth (found by running it: with the MPC's ``robust``
     tuning the loop diverges only with the sensor coefficient -90 % and k_u +900 %
     together; the default ``balanced`` tuning holds that case), in which one case fails:
-    its plant raises (injected), which the runner records through run_case_safely."""
+    its plant raises (injected), which the runner records as it does (the case function's
+    failure, evaluated: status failed)."""
     spec = _spec(
         "table",
         controller={"tuning": "robust"},
@@ -66,8 +66,15 @@ def study(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
     with pytest.MonkeyPatch.context() as monkeypatch:
         monkeypatch.setattr(studies.mismatch.case, "simulate_run", broken)
-        failed = run_case_safely(case.config)
-    failed.update(label=case.label, variation=case.variation, code=CODE, trajectory=None)
+        simulation = studies.mismatch.case.simulate_case(case.run)
+    evaluation = studies.mismatch.case.evaluate_case(case.run, None, simulation.failure)
+    failed = {
+        "case_id": case.case_id, "config": case.config, "status": evaluation.status.value,
+        "reason": evaluation.reason, "metrics": None, "wall_time_s": simulation.wall_time_s,
+        "label": case.label, "variation": case.variation, "trajectory": None,
+        "model_version": studies.mismatch.case.MODEL_VERSION,
+        "evaluation": studies.mismatch.case.evaluation_key(),
+    }  # fmt: skip
     (out / "cases" / f"{case.case_id}.json").write_text(json.dumps(failed, default=float))
     (out / "cases" / f"{case.case_id}.npz").unlink()
     return out
@@ -81,7 +88,7 @@ def test_columns_in_order(study):
     table = load_results(study)
     assert list(table.columns[:5]) == FIRST
     assert list(table.columns[5:7]) == [SENSOR, KU], "the varied keys first"
-    assert list(table.columns[-3:]) == LAST
+    assert list(table.columns[-len(LAST) :]) == LAST
     metrics = list(metric_units())
     start = list(table.columns).index(metrics[0])
     assert list(table.columns[start : start + len(metrics)]) == metrics
@@ -259,14 +266,14 @@ def test_case_files_of_another_definition_of_the_study_are_left_out(study, tmp_p
         (out / "cases" / f"{cid}.json").write_text(json.dumps(data))
     with pytest.warns(SkippedCaseWarning, match=r"aaaaaaaaaaa1.json, aaaaaaaaaaa2.json: skipped"):
         again = load_results(out)
-    pd.testing.assert_frame_equal(again.drop(columns="code"), table.drop(columns="code"))
+    pd.testing.assert_frame_equal(again, table)
     assert sorted(again.attrs["skipped"]) == ["aaaaaaaaaaa1.json", "aaaaaaaaaaa2.json"]
 
 
 def test_results_of_before_the_saved_trajectories_load(tmp_path):
     """The earlier layout: study.json with a 'cases' map and no format; case files without
     'variation' and 'trajectory'. Chosen: they are read as they are (no migration); the
-    runner's code fingerprint recomputes them on the next run anyway."""
+    runner's model version recomputes them on the next run anyway."""
     uniform = {"kind": "uniform", "low": -0.2, "high": 0.2}
     mc = {"n_cases": 3, "seed": 1, "distributions": {KU: uniform}}
     spec = _spec("old", grid={SENSOR: [-0.5, 0.5]}, monte_carlo=mc)
@@ -300,19 +307,20 @@ def test_loads_without_writing(study, tmp_path):
 
 
 def test_resuming_a_study_with_results_of_before_this_change(tmp_path):
-    """Results of an earlier code version in the earlier layout: the runner's code
-    fingerprint computes every case again on resume (nothing is migrated), and the table
-    then holds the new results, one row per case."""
+    """Results of an earlier model version in the earlier layout: the runner computes every
+    case again on resume (nothing is migrated), and the table then holds the new results,
+    one row per case."""
     from studies.mismatch import run_study
 
     spec = _spec("resume", grid={SENSOR: [-0.5, 0.5]})
     out = fabricated_folder(spec, tmp_path / "resume", lambda v: full_metrics(), old_format=True)
     before = load_results(out)
-    assert (before["code"] == CODE).all() and (before["residual_vibration_m"] == 1.0).all()
+    assert (before["model_version"] == FABRICATED).all()
+    assert (before["residual_vibration_m"] == 1.0).all()
     run_study(spec, out, workers=1, progress=False)
     after = load_results(out)
     assert len(after) == len(before) == 3
-    assert (after["code"] != CODE).all(), "every case was computed again"
+    assert (after["model_version"] != FABRICATED).all(), "every case was computed again"
     assert (after["residual_vibration_m"] != 1.0).all()
     assert after.status.eq("ok").all()
 

@@ -24,6 +24,7 @@ import pandas as pd
 import pytest
 from study_folders import fabricated_folder, full_metrics, run_folder
 
+import studies.build
 import studies.harness
 import studies.mismatch
 import studies.mismatch.case
@@ -97,13 +98,18 @@ def _no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
 
     for module, name in (
         (studies.harness, "simulate"),
+        (studies.build, "build_run"),
+        (studies.build, "build_controller"),
+        (studies.build, "build_plant"),
         (studies.mismatch.case, "simulate_run"),
+        (studies.mismatch.case, "build_run"),
         (studies.mismatch.case, "run_case"),
         (studies.mismatch.case, "build_case"),
+        (studies.mismatch.case, "simulate_case"),
         (studies.mismatch, "run_case"),
         (studies.mismatch, "build_case"),
-        (studies.mismatch.runner, "run_case"),
-        (studies.mismatch.runner, "run_case_safely"),
+        (studies.mismatch, "simulate_case"),
+        (studies.mismatch.runner, "simulate_case"),
     ):
         monkeypatch.setattr(module, name, refuse)
 

@@ -193,7 +193,7 @@ def test_the_table_says_which_axis_a_case_belongs_to(folder) -> None:
         assert row.part == part
         assert (pd.isna(row.sweep_key) and axis is None) or row.sweep_key == axis
     cols = list(table.columns)
-    assert cols[-3:] == ["wall_time_s", "trajectory", "code"]
+    assert cols[-4:] == ["wall_time_s", "trajectory", "model_version", "evaluation"]
     assert cols.index("part") + 1 == cols.index("sweep_key")
     # The delay sweep is readable by its own column.
     delays = table[table.sweep_key == DELAY].groupby("controller.kind")[DELAY].apply(sorted)

@@ -103,11 +103,11 @@ def test_read_only_output_folder_is_a_one_line_error(read_only_dir, capsys) -> N
     assert "Read-only file system" in err or "Permission denied" in err
 
 
-def test_unknown_plant_is_an_argparse_error(capsys) -> None:
-    with pytest.raises(SystemExit) as info:
-        main(["paper", "--plant", "truth"])
-    assert info.value.code == 2
-    assert "invalid choice: 'truth'" in capsys.readouterr().err
+def test_unknown_plant_is_an_input_error(capsys) -> None:
+    """One ``error:`` line naming the option and the paper's plants, exit 2."""
+    assert main(["paper", "--plant", "truth"]) == 2
+    err = capsys.readouterr().err
+    assert "error: --plant: must be one of ['reduced', 'fem', 'both'], got 'truth'" in err
 
 
 def test_module_entry_point_reports_errors_cleanly(tmp_path) -> None:

@@ -1,6 +1,6 @@
 """The configuration keys of the loop's imperfections and of the predictor's film mechanics.
 
-``loop.*`` (studies.config, docs/studies.md "Configuration keys") builds the
+``loop.*`` (studies.run.LoopSpec, docs/studies.md "Configuration keys") builds the
 ``studies.loop.LoopOptions`` of docs/modeling.md I1 and I2; ``predictor.film_mechanics``
 the predictor's layered sections of I6. References: the loop options built by hand (the
 runs are deterministic, so a configured run must equal the direct call bit for bit) and the
@@ -16,10 +16,28 @@ import pytest
 
 from fem_plant.errors import InputError
 from fem_plant.rig import RigSpec
-from studies.build import build_run, make_plant, simulate_run
-from studies.config import config_id, loop_options, normalise_config
+from studies.build import build_plant, build_run, simulate_run
 from studies.harness import simulate
 from studies.loop import LoopOptions, Quantizer
+from studies.run import RunSpec
+
+
+def normalise_config(config: dict | None = None) -> dict:
+    """A configuration's normal form: the dict form of its run."""
+    return RunSpec.from_dict(config).to_dict()
+
+
+def config_id(config: dict) -> str:
+    return RunSpec.from_dict(config).run_id()
+
+
+def loop_options(config: dict) -> LoopOptions:
+    run = RunSpec.from_dict(config)
+    return run.loop.options(run.manoeuvre.noise_std)
+
+
+def _built(config: dict):
+    return build_run(RunSpec.from_dict(config))
 
 #: config_id of the default configuration before the loop table and
 #: predictor.film_mechanics were added (main at 03b3462): the defaults must keep it.
@@ -121,11 +139,11 @@ def test_configured_loop_equals_the_direct_call_bit_for_bit() -> None:
         "loop": loop,
         "manoeuvre": {"duration": 1.0, "noise_std": [1e-3, 1e-4], "seed": 3},
     }
-    built = build_run(config)
+    built = _built(config)
     configured = simulate_run(built)
     direct = simulate(
-        make_plant(config),
-        build_run(config).controller,
+        build_plant(built.run),
+        _built(config).controller,
         built.reference,
         1.0,
         0.01,
@@ -145,7 +163,7 @@ def test_configured_loop_equals_the_direct_call_bit_for_bit() -> None:
     for name, values in configured.signals.items():
         np.testing.assert_array_equal(values, direct.signals[name], err_msg=name)
     # ... and the loop mattered: the ideal loop's measurement differs.
-    ideal = simulate_run(build_run({**config, "loop": {}}))
+    ideal = simulate_run(_built({**config, "loop": {}}))
     assert not np.array_equal(ideal.measurement, configured.measurement)
     # The quantized channel only takes the converter's levels (step 20 V / 2^10).
     step = 20.0 / 2**10
@@ -157,12 +175,12 @@ def test_predictor_film_mechanics_reaches_the_model() -> None:
     """predictor.film_mechanics sets the predictor rig's flag, whatever the truth's (I6):
     the model's first frequency is the layered beam's (differs from the bare one)."""
     truth_on = {"truth": {"film_mechanics": True}}
-    nominal = build_run(truth_on)
-    knowing = build_run({**truth_on, "predictor": {"film_mechanics": True}})
+    nominal = _built(truth_on)
+    knowing = _built({**truth_on, "predictor": {"film_mechanics": True}})
     assert nominal.truth.film_mechanics and knowing.truth.film_mechanics
     assert not nominal.predictor_rig.film_mechanics
     assert knowing.predictor_rig.film_mechanics
-    bare = build_run({}).predictor
+    bare = _built({}).predictor
     np.testing.assert_array_equal(nominal.predictor.M, bare.M)  # the paper's model
     assert not np.allclose(knowing.predictor.M, bare.M, rtol=1e-6)
     assert RigSpec.paper().replace(film_mechanics=True) == knowing.predictor_rig
@@ -175,7 +193,7 @@ def test_controller_tuning_reaches_the_mpc() -> None:
     from studies.controllers import DEFAULT_TUNING, TUNINGS
 
     for name in (None, *TUNINGS):
-        mpc = build_run({"controller": {"tuning": name}}).controller
+        mpc = _built({"controller": {"tuning": name}}).controller
         tune = TUNINGS[DEFAULT_TUNING if name is None else name]
         np.testing.assert_array_equal(mpc.problem.move_weights, tune.move_weights)
         assert mpc.problem.terminal_weight == tune.terminal_weight

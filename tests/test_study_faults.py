@@ -25,9 +25,7 @@ from process_tools import ROOT, alive, cli, descendants, end, read_only_folder, 
 from process_tools import wait_for as wait_until
 
 from studies.mismatch import (
-    load_study,
     read_case_file,
-    run_case,
     run_study,
     study_from_dict,
 )
@@ -60,7 +58,8 @@ RECORD_KEYS = {
     "reason",
     "metrics",
     "wall_time_s",
-    "code",
+    "model_version",
+    "evaluation",
     "trajectory",
 }
 
@@ -262,12 +261,12 @@ def test_a_worker_that_dies_records_its_case_failed(tmp_path, monkeypatch) -> No
     script = (
         "import os, signal, sys\n"
         "import studies.mismatch.case as case\n"
-        "real = case.run_case\n"
-        "def run(config, **kw):\n"
-        "    if case.case_id(config) == os.environ['FLEXLINK_TEST_KILL_CASE']:\n"
+        "real = case._simulate\n"
+        "def run(spec, shape_interval):\n"
+        "    if spec.run_id() == os.environ['FLEXLINK_TEST_KILL_CASE']:\n"
         "        os.kill(os.getpid(), signal.SIGKILL)\n"
-        "    return real(config, **kw)\n"
-        "case.run_case = run\n"
+        "    return real(spec, shape_interval)\n"
+        "case._simulate = run\n"
         "from studies.mismatch import study_from_dict, run_study\n"
         f"spec = study_from_dict({TINY!r})\n"
         f"r = run_study(spec, {str(out)!r}, workers=2, progress=False)\n"
@@ -320,34 +319,6 @@ def test_output_folders_that_cannot_be_used_are_one_line_errors(tmp_path, capsys
     with read_only_folder(tmp_path) as folder:
         assert main(["mismatch", str(study), "--out", str(folder), "--quiet"]) == 2
         assert capsys.readouterr().err.startswith(f"error: --out: cannot write in {folder}")
-
-
-def test_the_code_fingerprint_covers_every_file_a_case_runs() -> None:
-    from studies.mismatch.runner import CASE_CODE
-
-    config = load_study(ROOT / "studies" / "configs" / "modes_coupling.toml").base
-    config = dict(config, plant="reduced", manoeuvre=dict(config["manoeuvre"], duration=0.1))
-    files: set[str] = set()
-
-    def profile(frame, event, arg):
-        if event == "call":
-            files.add(frame.f_code.co_filename)
-
-    sys.setprofile(profile)
-    try:
-        run_case(config, return_trajectory=True)
-        run_case(dict(config, controller=dict(config["controller"], kind="pi")))
-    finally:
-        sys.setprofile(None)
-    packages = ("fem_plant/", "reduced_model/", "mpc/", "studies/")
-    ours = {
-        rel
-        for f in files
-        if f.startswith(str(ROOT))
-        and (rel := Path(f).resolve().relative_to(ROOT).as_posix()).startswith(packages)
-    }
-    uncovered = [f for f in ours if not any(f == c or f.startswith(c + "/") for c in CASE_CODE)]
-    assert ours and uncovered == []
 
 
 # ----------------------------------------------------------------------------- dask

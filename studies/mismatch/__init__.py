@@ -1,5 +1,5 @@
-"""Model-mismatch studies: study files, the case function, the sweep runner, the results
-table and the report.
+"""Model-mismatch studies: study files, the case function and its evaluation, the sweep
+runner, the results table and the report.
 
 Names are loaded on first use (PEP 562), so reading and checking a study file does not
 import the simulator.
@@ -12,12 +12,17 @@ from typing import Any
 
 _NAMES = {
     "studies.mismatch.case": (
-        "DEFAULT_CASE",
+        "MODEL_VERSION",
         "PARAMETER_ERRORS",
+        "CaseStatus",
+        "Evaluation",
+        "Simulation",
         "build_case",
         "case_id",
-        "execute_case",
+        "evaluate_case",
+        "evaluation_key",
         "run_case",
+        "simulate_case",
     ),
     "studies.mismatch.dataset": (
         "STATUSES",
@@ -29,9 +34,7 @@ _NAMES = {
     "studies.mismatch.runner": (
         "Interrupted",
         "StudyResults",
-        "code_fingerprint",
         "read_case_file",
-        "run_case_safely",
         "run_study",
         "stored_results",
     ),

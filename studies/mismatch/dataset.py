@@ -22,8 +22,9 @@ one sweep axis; ``monte_carlo``, a draw) and ``sweep_key`` (str: the sweep axis 
 the case's configuration and study.json, so the report can group by them;
 ``wall_time_s`` (float, s); ``trajectory`` (str: the Trajectory file relative to the
 results folder, missing when none was saved; the file itself may be absent from a copy
-without the per-case files, such as docs/studies/); ``code`` (the code fingerprint the
-case was computed with).
+without the per-case files, such as docs/studies/); ``model_version`` (the
+:data:`~studies.version.MODEL_VERSION` the case was simulated with) and ``evaluation`` (the
+:func:`~studies.mismatch.case.evaluation_key` of its metrics and verdict).
 
 Dtypes: metrics by unit (``count`` -> Int64, ``bool`` -> boolean, others float64; a
 failed case without metrics has them missing, NaN or NA); configuration keys by their
@@ -63,7 +64,8 @@ import pyarrow.parquet as pq
 
 from fem_plant.errors import InputError
 from studies.metrics import METRICS
-from studies.mismatch.case import PARAMETER_ERRORS
+from studies.mismatch.case import STATUSES
+from studies.predictor import PARAMETER_ERRORS
 
 __all__ = [
     "STATUSES",
@@ -74,8 +76,6 @@ __all__ = [
     "write_tables",
 ]
 
-#: The statuses of a case, in the order reports list them.
-STATUSES: tuple[str, ...] = ("ok", "unstable", "failed")
 TABLE_FILE = "results.parquet"
 CSV_FILE = "cases.csv"
 #: Bumped whenever the table's columns or dtypes change: older parquet files are re-read.
@@ -381,7 +381,8 @@ def _table(records: list[dict[str, Any]], study: dict[str, Any]) -> pd.DataFrame
     columns["trajectory"] = _column(
         [f"cases/{r['trajectory']}" if r.get("trajectory") else None for r in records], "str"
     )
-    columns["code"] = _column([r.get("code") for r in records], "str")
+    columns["model_version"] = _column([r.get("model_version") for r in records], "Int64")
+    columns["evaluation"] = _column([r.get("evaluation") for r in records], "str")
     frame = pd.DataFrame(columns)
     nominal, foreign = _membership(frame, config_keys, base_row, study)
     frame["nominal"] = pd.array(nominal, dtype="boolean")
@@ -450,18 +451,21 @@ def _membership(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(nominal, foreign) per row. Nominal: labelled so, or the base's configuration.
     Foreign (a case of another definition of the study): a key that does not vary differs
-    from the base, or a grid key has a value its grid does not list (the nominal apart)."""
+    from the base, or a grid key has a value its grid does not list (the nominal apart). A
+    key a row does not have (a setting of another kind: the MPC's horizon on a PI row) is
+    not a difference."""
     same = np.ones(len(frame), dtype=bool)
     fixed_same = np.ones(len(frame), dtype=bool)
     for key in config_keys:
         value = base.get(key)
         column = frame[key]
+        absent = column.isna().to_numpy(dtype=bool)
         equal = (column.isna() if value is None else (column == value).fillna(False)).to_numpy(
             dtype=bool
         )
         same &= equal
         if key not in study["varied_keys"]:
-            fixed_same &= equal
+            fixed_same &= equal | absent
     nominal = (frame["label"] == "nominal").to_numpy(dtype=bool) | same
     listed = np.ones(len(frame), dtype=bool)
     for key, values in study["grid"].items():

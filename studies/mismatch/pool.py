@@ -1,12 +1,14 @@
 """Where a study's cases run: in this process, in local worker processes, or on Dask.
 
-Each executor takes a case (``submit``), hands back finished ones (``poll``) and can stop
-at once (``shutdown(abandon=True)``): nothing is queued beyond the cases that are running,
-so an interrupt cancels every case not yet started, and running ones are abandoned (their
-worker is ended), never waited for. What comes back for a case is the tuple of
-:func:`studies.mismatch.case.execute_case`: the result dict, the trajectory's ``.npz``
-bytes and a traceback (so no shared filesystem is needed), or a :class:`Lost` when the
-worker died while running it.
+Each executor runs one case function (the study engine's unit of work, default
+:func:`studies.mismatch.case.simulate_case`): it takes a case (``submit``, the case's
+:class:`~studies.run.RunSpec`), hands back finished ones (``poll``) and can stop at once
+(``shutdown(abandon=True)``): nothing is queued beyond the cases that are running, so an
+interrupt cancels every case not yet started, and running ones are abandoned (their
+worker is ended), never waited for. What comes back for a case is what the function
+returns (a :class:`~studies.mismatch.case.Simulation`: the trajectory's ``.npz`` bytes,
+so no shared filesystem is needed), or a :class:`Lost` when the worker died while running
+it.
 
 Local workers (:class:`ProcessPool`) are spawned processes, one case at a time each over a
 pipe. They ignore SIGINT (Ctrl-C reaches the whole process group; the parent decides) and
@@ -27,14 +29,19 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
 from fem_plant.errors import RunError
-from studies.mismatch.case import execute_case
+from studies.mismatch.case import simulate_case
 
-__all__ = ["DaskExecutor", "InProcess", "Lost", "ProcessPool"]
+__all__ = ["CaseFunction", "DaskExecutor", "InProcess", "Lost", "ProcessPool"]
+
+#: The unit of work: ``function(run, save_trajectory) -> payload`` (a module-level function,
+#: so that a worker process or a Dask worker can import it).
+CaseFunction = Callable[[Any, bool], Any]
 
 # Threads per worker for the BLAS libraries: the pool already uses every core.
 _SINGLE_THREAD_ENV = {
@@ -61,24 +68,22 @@ class InProcess:
     where = "local:1"
     capacity = 1
 
-    def __init__(self, save_trajectory: bool, function: Any = None) -> None:
+    def __init__(self, save_trajectory: bool, function: CaseFunction = simulate_case) -> None:
         self._save = save_trajectory
         self._function = function
-        self._queue: list[tuple[str, dict[str, Any]]] = []
+        self._queue: list[tuple[str, Any]] = []
         self.running = False
 
-    def submit(self, case_id: str, config: dict[str, Any]) -> None:
-        self._queue.append((case_id, config))
+    def submit(self, case_id: str, run: Any) -> None:
+        self._queue.append((case_id, run))
 
     def poll(self, timeout: float) -> list[tuple[str, Any]]:
         if not self._queue:
             return []
-        case_id, config = self._queue.pop(0)
+        case_id, run = self._queue.pop(0)
         self.running = True
         try:
-            if self._function is not None:
-                return [(case_id, self._function(config))]
-            return [(case_id, execute_case(config, save_trajectory=self._save))]
+            return [(case_id, self._function(run, self._save))]
         finally:
             self.running = False
 
@@ -107,7 +112,9 @@ def _die_with_parent(parent: int) -> None:
     threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
 
 
-def _worker_main(conn: Connection, parent: int, save_trajectory: bool) -> None:
+def _worker_main(
+    conn: Connection, parent: int, save_trajectory: bool, function: CaseFunction
+) -> None:
     """A local worker: run the cases the parent sends until it sends None or goes away."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent(parent)
@@ -119,8 +126,8 @@ def _worker_main(conn: Connection, parent: int, save_trajectory: bool) -> None:
             return
         if message is None:
             return
-        case_id, config = message
-        payload = execute_case(config, save_trajectory=save_trajectory)
+        case_id, run = message
+        payload = function(run, save_trajectory)
         if trace:
             with open(trace, "a") as fh:
                 fh.write(f"{case_id} {time.time():.6f}\n")
@@ -149,10 +156,13 @@ def _exit_text(code: int | None) -> str:
 class ProcessPool:
     """``n`` spawned worker processes, one case each at a time (see the module text)."""
 
-    def __init__(self, n: int, save_trajectory: bool) -> None:
+    def __init__(
+        self, n: int, save_trajectory: bool, function: CaseFunction = simulate_case
+    ) -> None:
         self.n = n
         self.where = f"local:{n}"
         self._save = save_trajectory
+        self._function = function
         self._context = multiprocessing.get_context("spawn")
         self._workers: list[_Worker] = []
         self._deaths_without_result = 0
@@ -168,7 +178,7 @@ class ProcessPool:
         try:
             process = self._context.Process(
                 target=_worker_main,
-                args=(child_conn, os.getpid(), self._save),
+                args=(child_conn, os.getpid(), self._save, self._function),
                 name="flexlink-case-worker",
                 daemon=True,
             )
@@ -184,13 +194,13 @@ class ProcessPool:
         self._workers.append(worker)
         return worker
 
-    def submit(self, case_id: str, config: dict[str, Any]) -> None:
+    def submit(self, case_id: str, run: Any) -> None:
         idle = next((w for w in self._workers if w.case_id is None), None)
         if idle is None:
             if len(self._workers) >= self.n:
                 raise RunError("ProcessPool.submit: every worker is busy")  # a runner bug
             idle = self._start()
-        idle.conn.send((case_id, config))
+        idle.conn.send((case_id, run))
         idle.case_id = case_id
 
     def poll(self, timeout: float) -> list[tuple[str, Any]]:
@@ -264,6 +274,8 @@ class DaskExecutor:
         Seconds to wait for the scheduler before giving up with a :class:`RunError`.
     worker_timeout : float
         Seconds without any live worker after which the study stops with a RunError.
+    function : callable
+        The case function the workers run.
     """
 
     def __init__(
@@ -273,6 +285,7 @@ class DaskExecutor:
         *,
         connect_timeout: float = 5.0,
         worker_timeout: float = 60.0,
+        function: CaseFunction = simulate_case,
     ) -> None:
         try:
             from distributed import Client
@@ -283,6 +296,7 @@ class DaskExecutor:
         self.address = address
         self.where = f"dask:{address}"
         self._save = save_trajectory
+        self._function = function
         self._worker_timeout = worker_timeout
         try:
             self._client = Client(
@@ -328,9 +342,9 @@ class DaskExecutor:
                 "start workers (dask worker ADDRESS)"
             )
 
-    def submit(self, case_id: str, config: dict[str, Any]) -> None:
+    def submit(self, case_id: str, run: Any) -> None:
         self._futures[case_id] = self._client.submit(
-            execute_case, config, save_trajectory=self._save, pure=False, key=f"case-{case_id}"
+            self._function, run, self._save, pure=False, key=f"case-{case_id}"
         )
 
     def poll(self, timeout: float) -> list[tuple[str, Any]]:

@@ -4,7 +4,7 @@ The results folder (the layout the dataset and the report read)::
 
     <out>/study.json             the study: format, base, grid, monte_carlo, varied keys, count
     <out>/cases/<case_id>.npz    a finished case's Trajectory (written first)
-    <out>/cases/<case_id>.json   a finished case: config, status, reason, metrics, code, ...
+    <out>/cases/<case_id>.json   a finished case: config, status, reason, metrics, versions
     <out>/log.jsonl              one line per case computed: where, when, wall time, traceback
     <out>/.lock                  who is running on this folder (see studies.mismatch.lock)
 
@@ -13,7 +13,14 @@ Faults, and what happens (also in docs/studies.md):
 * **Finished cases are never lost.** Each is written as soon as it arrives, trajectory then
   result, each through a temporary file renamed into place, so a ``.json`` exists only with
   its complete trajectory. A re-run skips every case whose file is complete and was
-  computed by the same code (:func:`code_fingerprint` of the modules a case runs).
+  simulated with the current :data:`~studies.version.MODEL_VERSION`; one whose metrics or
+  verdict were computed otherwise (a metric added or changed: another
+  :func:`~studies.mismatch.case.evaluation_key`) is *re-evaluated* from its saved
+  trajectory, not simulated again (``reevaluate=True`` re-evaluates every case).
+* **The unit of work** is the case function (default
+  :func:`~studies.mismatch.case.simulate_case`): it runs where the executor puts it (this
+  process, a worker process, a Dask worker) and sends the trajectory back; this process
+  evaluates it (:func:`~studies.mismatch.case.evaluate_case`) and writes the result.
 * **Ctrl-C (SIGINT) or SIGTERM**: no new case starts, finished ones still in the pipe are
   saved, running ones are abandoned (their workers ended at once), the run prints how many
   cases are saved and raises :class:`Interrupted` (the CLI exits 130, or 143 for SIGTERM).
@@ -21,8 +28,9 @@ Faults, and what happens (also in docs/studies.md):
 * **SIGKILL of the runner**: local workers notice at once (Linux) or within 0.5 s and exit.
 * **A second run on the same folder** refuses (:class:`~studies.mismatch.lock.FolderLock`);
   a killed run's lock does not block the next.
-* **A bad case file** (not UTF-8, not JSON, not an object, fields missing, a missing
-  trajectory) is named in a warning, renamed ``<case_id>.json.bad`` and recomputed.
+* **A bad case file** (not UTF-8, not JSON, not an object, fields missing, a missing,
+  truncated or foreign trajectory) is named in a warning, renamed ``<case_id>.json.bad``
+  (its trajectory ``.npz.bad``) and recomputed.
 * **A worker that dies** while running a case records that case ``failed`` with how the
   worker ended; the study goes on (``retry_failed`` recomputes failed cases).
 * **Dask**: an unreachable scheduler fails after ``connect_timeout`` s; no live worker for
@@ -33,78 +41,46 @@ Faults, and what happens (also in docs/studies.md):
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
+import math
 import os
 import shutil
 import signal
 import threading
 import time
+import zipfile
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO, overload
 
 from fem_plant.errors import InputError, RunError
-from studies.mismatch.case import execute_case, run_case  # noqa: F401 - run_case: the one a case runs
+from studies.mismatch.case import (
+    MODEL_VERSION,
+    STATUSES,
+    CaseStatus,
+    Evaluation,
+    Simulation,
+    evaluate_case,
+    evaluation_key,
+    simulate_case,
+)
 from studies.mismatch.lock import FolderLock
-from studies.mismatch.pool import DaskExecutor, InProcess, Lost, ProcessPool
+from studies.mismatch.pool import CaseFunction, DaskExecutor, InProcess, Lost, ProcessPool
 from studies.mismatch.spec import STUDY_FORMAT, Case, StudySpec
 from studies.outdir import prepare_folder, write_atomic
 from studies.progress import Progress
+from studies.trajectory import Trajectory
 
 __all__ = [
-    "CASE_CODE",
+    "STATUSES",
     "Interrupted",
     "StudyResults",
-    "code_fingerprint",
     "read_case_file",
-    "run_case_safely",
     "run_study",
     "stored_results",
 ]
 
-STATUSES = ("ok", "unstable", "failed")
-
-#: The code a case's result depends on (paths from the repository root): a change here
-#: recomputes the cases; a change anywhere else (runner, report, CLI) does not.
-CASE_CODE = (
-    "fem_plant",
-    "reduced_model",
-    "mpc",
-    "studies/build.py",
-    "studies/config.py",
-    "studies/controllers.py",
-    "studies/harness.py",
-    "studies/loop.py",
-    "studies/metrics.py",
-    "studies/plant.py",
-    "studies/trajectory.py",
-    "studies/mismatch/case.py",
-)
-
-
-def code_fingerprint() -> str:
-    """12 hex digits of the SHA-1 of every source file in :data:`CASE_CODE`.
-
-    Stored with each result: a case computed by other code is computed again on resume,
-    so a study never mixes results of two versions of the models or the controller.
-    """
-    root = Path(__file__).resolve().parents[2]
-    digest = hashlib.sha1()
-    for entry in CASE_CODE:
-        target = root / entry
-        paths = sorted(target.rglob("*.py")) if target.is_dir() else [target]
-        for path in paths:
-            digest.update(path.relative_to(root).as_posix().encode())
-            digest.update(path.read_bytes())
-    return digest.hexdigest()[:12]
-
-
-def run_case_safely(config: dict[str, Any]) -> dict[str, Any]:
-    """:func:`run_case`, but an exception becomes a ``failed`` result naming it (the result
-    dict of :func:`studies.mismatch.case.execute_case`, without the trajectory)."""
-    return execute_case(config, save_trajectory=False)[0]
 
 
 class Interrupted(KeyboardInterrupt):
@@ -130,8 +106,10 @@ def read_case_file(
     """Read and check one ``cases/<case_id>.json``: ``(record, None)`` or ``(None, problem)``.
 
     A record is complete when it is a UTF-8 JSON object of this case with a known
-    ``status``, ``metrics`` (an object; null only for a case that is not ok), ``config``,
-    ``code`` and, when it names one, an existing non-empty trajectory file.
+    ``status``, ``metrics`` (an object; null only for a case that is not ok), ``config``
+    and, when it names one, a trajectory file that is a NumPy archive of this case (its
+    archive directory and its ``meta`` entry are read: cheap, the arrays are not). A record
+    of an earlier version (another ``model_version``, or none) is complete but stale.
     """
     path = Path(path)
     case_id = case_id or path.stem
@@ -147,7 +125,7 @@ def read_case_file(
         return None, f"is not valid JSON ({err.msg}, line {err.lineno})"
     if not isinstance(record, dict):
         return None, f"is not a JSON object (a {type(record).__name__})"
-    missing = [k for k in ("case_id", "status", "metrics", "config", "code") if k not in record]
+    missing = [k for k in ("case_id", "status", "metrics", "config") if k not in record]
     if missing:
         return None, f"has no {', '.join(repr(k) for k in missing)}"
     if record["case_id"] != case_id:
@@ -162,12 +140,37 @@ def read_case_file(
         npz = path.with_name(str(traj))
         if not isinstance(traj, str) or not npz.is_file() or npz.stat().st_size == 0:
             return None, f"names a trajectory {traj!r} that is missing"
+        problem = _trajectory_problem(npz, case_id)
+        if problem is not None:
+            return None, f"names a trajectory {traj!r} that {problem}"
     return record, None
+
+
+def _trajectory_problem(npz: Path, case_id: str) -> str | None:
+    """Why a case's saved trajectory is not its own, or None: it must be a complete NumPy
+    archive (its directory readable, every member's CRC checked only for ``meta``) whose
+    ``meta`` names this case."""
+    try:
+        with zipfile.ZipFile(npz) as archive:
+            names = archive.namelist()
+            if "meta.npy" not in names or "time.npy" not in names:
+                return "is not a trajectory file (no meta or time array)"
+            with archive.open("meta.npy") as member:
+                import numpy as np
+
+                meta = json.loads(str(np.lib.format.read_array(member, allow_pickle=False)))
+    except (OSError, zipfile.BadZipFile, ValueError, KeyError, EOFError) as err:
+        return f"is not readable ({type(err).__name__}: {err})"
+    found = (meta.get("meta") or {}).get("case_id") if isinstance(meta, dict) else None
+    if found != case_id:
+        return f"holds case {found!r}, not {case_id!r}"
+    return None
 
 
 @dataclass
 class _Scan:
     todo: set[int]
+    reevaluate: list[tuple[int, Case, dict[str, Any]]]
     counts: dict[str, int]
     done: int
     stale: int
@@ -175,85 +178,155 @@ class _Scan:
     foreign: int
 
 
-def _scan(spec: StudySpec, cases_dir: Path, code: str, retry_failed: bool) -> _Scan:
-    """Which cases still need computing (one pass over the study, one read per file)."""
+def _scan(
+    spec: StudySpec, cases_dir: Path, retry_failed: bool, reevaluate: bool
+) -> _Scan:
+    """Which cases need simulating, which re-evaluating (one pass over the study, one read
+    per file)."""
     existing = {e.name for e in os.scandir(cases_dir) if e.name.endswith(".json")}
-    scan = _Scan(set(), {s: 0 for s in STATUSES}, 0, 0, [], 0)
+    scan = _Scan(set(), [], {s: 0 for s in STATUSES}, 0, 0, [], 0)
+    evaluation = evaluation_key()
     ids: set[str] = set()
     for index, case in enumerate(spec.iter_cases()):
         ids.add(case.case_id)
         name = f"{case.case_id}.json"
         if name in existing:
             record, problem = read_case_file(cases_dir / name, case.case_id)
-            if record is not None:
-                current = record["code"] == code
-                if current and not (retry_failed and record["status"] == "failed"):
-                    scan.counts[record["status"]] += 1
-                    scan.done += 1
-                    continue
-                scan.stale += 1
-            else:
+            if record is None:
                 scan.bad.append((name, str(problem)))
-                with contextlib.suppress(OSError):
-                    os.replace(cases_dir / name, cases_dir / f"{name}.bad")
+                for bad in (name, f"{case.case_id}.npz"):
+                    with contextlib.suppress(OSError):
+                        os.replace(cases_dir / bad, cases_dir / f"{bad}.bad")
+            elif record.get("model_version") != MODEL_VERSION or (
+                retry_failed and record["status"] == CaseStatus.FAILED.value
+            ):
+                scan.stale += 1
+            elif record.get("evaluation") == evaluation and not reevaluate:
+                scan.counts[record["status"]] += 1
+                scan.done += 1
+                continue
+            elif record.get("trajectory"):
+                scan.reevaluate.append((index, case, record))
+                continue
+            elif record["status"] == CaseStatus.FAILED.value:  # nothing ran: nothing to judge
+                scan.counts[record["status"]] += 1
+                scan.done += 1
+                continue
+            # else: no saved trajectory to evaluate again: simulated again
         scan.todo.add(index)
     scan.foreign = sum(1 for name in existing if name[: -len(".json")] not in ids)
     return scan
 
 
-def _record(case: Case, result: dict[str, Any], code: str, trajectory: str | None) -> dict:
+def _record(
+    case: Case, evaluation: Evaluation, wall_time: float, trajectory: str | None
+) -> dict[str, Any]:
     return {
         "case_id": case.case_id,
         "label": case.label,
         "variation": case.variation,
-        "config": result.get("config", case.config),
-        "status": result["status"],
-        "reason": result["reason"],
-        "metrics": result["metrics"],
-        "wall_time_s": result["wall_time_s"],
-        "code": code,
+        "config": case.config,
+        "status": evaluation.status.value,
+        "reason": evaluation.reason,
+        "metrics": evaluation.metrics,
+        "wall_time_s": wall_time,
+        "model_version": MODEL_VERSION,
+        "evaluation": evaluation_key(),
         "trajectory": trajectory,
     }
 
 
+def _evaluate(case: Case, traj: Trajectory | None, failure: str | None) -> Evaluation:
+    """:func:`evaluate_case`, a failing metric recorded as the case's failure."""
+    try:
+        return evaluate_case(case.run, traj, failure)
+    except Exception as exc:  # a metric of one's own that raises: this case, not the study
+        return Evaluation(
+            CaseStatus.FAILED, f"evaluation failed: {type(exc).__name__}: {exc}", None
+        )
+
+
+def _append_log(log: Path, entry: dict[str, Any]) -> None:
+    fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, (json.dumps(entry) + "\n").encode())  # one write: lines never interleave
+    finally:
+        os.close(fd)
+
+
 def _save(
-    cases_dir: Path, log: Path, case: Case, payload: Any, code: str, where: str
+    cases_dir: Path, log: Path, case: Case, payload: Any, save: bool, where: str
 ) -> dict[str, Any]:
-    """Write one finished case: trajectory, then result (each atomically), then the log."""
-    tb = None
-    if isinstance(payload, Lost):
-        result = {
-            "config": case.config,
-            "status": "failed",
-            "reason": payload.reason,
-            "metrics": None,
-            "wall_time_s": float("nan"),
-        }
-        blob = None
-    else:
-        result, blob, tb = payload
+    """Evaluate one simulated case and write it: trajectory, then result (each atomically),
+    then the log."""
     npz = cases_dir / f"{case.case_id}.npz"
-    if blob is not None:
-        write_atomic(npz, blob)
+    traj: Trajectory | None = None
+    if isinstance(payload, Lost):
+        sim = Simulation(None, payload.reason, None, math.nan)
+    else:
+        sim = payload
+        if sim.trajectory is not None:
+            traj = Trajectory.from_bytes(sim.trajectory)
+    evaluation = _evaluate(case, traj, sim.failure)
+    if save and sim.trajectory is not None:
+        write_atomic(npz, sim.trajectory)
     else:
         npz.unlink(missing_ok=True)  # a trajectory of an earlier computation of this case
-    record = _record(case, result, code, npz.name if blob is not None else None)
+    saved = npz.name if save and sim.trajectory is not None else None
+    record = _record(case, evaluation, sim.wall_time_s, saved)
     write_atomic(cases_dir / f"{case.case_id}.json", json.dumps(record, indent=1, default=float))
-    entry = {
+    entry: dict[str, Any] = {
         "case_id": case.case_id,
         "status": record["status"],
         "where": where,
         "wall_time_s": record["wall_time_s"],
         "finished": time.time(),
     }
-    if tb:
-        entry["traceback"] = tb
-    fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-    try:
-        os.write(fd, (json.dumps(entry) + "\n").encode())  # one write: lines never interleave
-    finally:
-        os.close(fd)
+    if sim.traceback:
+        entry["traceback"] = sim.traceback
+    _append_log(log, entry)
     return record
+
+
+def _reevaluate(
+    cases_dir: Path,
+    log: Path,
+    scan: _Scan,
+    counts: dict[str, int],
+    notes: Progress,
+    progress: bool,
+    name: str,
+) -> int:
+    """Evaluate stored cases again from their saved trajectories (no simulation); a case
+    whose trajectory cannot be read is simulated again (put back in ``scan.todo``).
+    Returns how many were re-evaluated."""
+    if not scan.reevaluate:
+        return 0
+    bar = Progress(
+        len(scan.reevaluate), enabled=progress, stream=notes.stream, desc=f"{name} re-evaluated"
+    )
+    done = 0
+    try:
+        for index, case, record in scan.reevaluate:
+            path = cases_dir / str(record["trajectory"])
+            try:
+                traj = Trajectory.load(path)
+            except (OSError, InputError) as err:
+                bar.write(f"warning: {err}; simulating the case again")
+                scan.todo.add(index)
+                continue
+            evaluation = _evaluate(case, traj, None)
+            new = _record(case, evaluation, record.get("wall_time_s", math.nan), path.name)
+            text = json.dumps(new, indent=1, default=float)
+            write_atomic(cases_dir / f"{case.case_id}.json", text)
+            _append_log(log, {"case_id": case.case_id, "status": new["status"],
+                              "where": "re-evaluated", "finished": time.time()})  # fmt: skip
+            counts[new["status"]] += 1
+            done += 1
+            bar.update(status=new["status"])
+    finally:
+        bar.close()
+    return done
 
 
 def _move_old_format(out: Path, stream: Progress) -> None:
@@ -291,17 +364,28 @@ class StudyResults(Sequence[dict[str, Any]]):
     counts : dict[str, int]
         Stored cases by status (``ok``, ``unstable``, ``failed``).
     computed : int
-        Cases computed by this run (the others were already stored).
+        Cases simulated by this run (the others were already stored).
+    reevaluated : int
+        Stored cases evaluated again by this run from their saved trajectories (a metric
+        or the verdict changed, or ``reevaluate``), without simulation.
 
     As a sequence: the stored case records (``cases/<case_id>.json``, with ``label`` and
     ``variation``) in the study's case order, read when first used.
     """
 
-    def __init__(self, spec: StudySpec, out: Path, counts: dict[str, int], computed: int) -> None:
+    def __init__(
+        self,
+        spec: StudySpec,
+        out: Path,
+        counts: dict[str, int],
+        computed: int,
+        reevaluated: int = 0,
+    ) -> None:
         self.spec, self.out = spec, out
         self.n_cases = spec.n_cases
         self.counts = counts
         self.computed = computed
+        self.reevaluated = reevaluated
         self._records: list[dict[str, Any]] | None = None
 
     @property
@@ -391,6 +475,8 @@ def run_study(
     connect_timeout: float = 5.0,
     worker_timeout: float = 60.0,
     on_case: CaseListener | None = None,
+    reevaluate: bool = False,
+    case_function: CaseFunction = simulate_case,
 ) -> StudyResults:
     """Run every case of ``spec`` that has no complete result yet.
 
@@ -412,6 +498,13 @@ def run_study(
         every 0.02 s); False for very large studies.
     retry_failed : bool
         Recompute stored cases whose status is ``failed``.
+    reevaluate : bool
+        Evaluate every stored case again from its saved trajectory (metrics, verdict),
+        without simulation; cases whose evaluation is out of date are re-evaluated anyway.
+    case_function : callable
+        The unit of work, ``case_function(run, save_trajectory) -> Simulation``
+        (default :func:`~studies.mismatch.case.simulate_case`); it must be importable by
+        the workers (a module-level function).
     connect_timeout : float
         Seconds to wait for the Dask scheduler.
     worker_timeout : float
@@ -447,8 +540,7 @@ def run_study(
         for stale in cases_dir.glob(".*.tmp"):  # partial writes of a killed run
             stale.unlink(missing_ok=True)
         write_atomic(out / "study.json", json.dumps(spec.study_json(), indent=1))
-        code = code_fingerprint()
-        scan = _scan(spec, cases_dir, code, retry_failed)
+        scan = _scan(spec, cases_dir, retry_failed, reevaluate)
         for name, problem in scan.bad:
             notes.write(f"warning: {cases_dir / name} {problem}; recomputing the case")
         if scan.foreign:
@@ -457,18 +549,27 @@ def run_study(
                 "(an earlier version of it?); left as they are"
             )
         counts = dict(scan.counts)
+        log = out / "log.jsonl"
+        reevaluated = _reevaluate(cases_dir, log, scan, counts, notes, progress, spec.name)
+        if reevaluated:
+            notes.write(
+                f"{reevaluated} stored case(s) re-evaluated from their trajectories (no "
+                "simulation)"
+            )
         if not scan.todo:
             _write_tables(out, notes)
-            return StudyResults(spec, out, counts, 0)
-        total = scan.done + len(scan.todo)
-        if scan.done:
-            notes.write(f"{scan.done} of {total} cases already done, skipped")
+            return StudyResults(spec, out, counts, 0, reevaluated)
+        done = scan.done + reevaluated
+        total = done + len(scan.todo)
+        if done:
+            notes.write(f"{done} of {total} cases already done, skipped")
         computed = _compute(
-            spec, out, scan, code, counts, total, workers, scheduler or spec.scheduler,
+            spec, out, scan, done, counts, total, workers, scheduler or spec.scheduler,
             progress, stream, save_trajectories, connect_timeout, worker_timeout, on_case,
+            case_function,
         )  # fmt: skip
         _write_tables(out, notes)
-    return StudyResults(spec, out, counts, computed)
+    return StudyResults(spec, out, counts, computed, reevaluated)
 
 
 #: ``on_case(record, trajectory_path, counts, total)``: see :func:`run_study`.
@@ -512,7 +613,7 @@ def _compute(
     spec: StudySpec,
     out: Path,
     scan: _Scan,
-    code: str,
+    done: int,
     counts: dict[str, int],
     total: int,
     workers: int | None,
@@ -523,20 +624,25 @@ def _compute(
     connect_timeout: float,
     worker_timeout: float,
     on_case: CaseListener | None,
+    function: CaseFunction,
 ) -> int:
     cases_dir, log = out / "cases", out / "log.jsonl"
     if scheduler:
         executor: Any = DaskExecutor(
-            scheduler, save, connect_timeout=connect_timeout, worker_timeout=worker_timeout
+            scheduler,
+            save,
+            connect_timeout=connect_timeout,
+            worker_timeout=worker_timeout,
+            function=function,
         )
     else:
         n = min(workers or os.cpu_count() or 1, len(scan.todo))
-        executor = InProcess(save) if n == 1 else ProcessPool(n, save)
+        executor = InProcess(save, function) if n == 1 else ProcessPool(n, save, function)
     pending = (c for i, c in enumerate(spec.iter_cases()) if i in scan.todo)
     in_flight: dict[str, Case] = {}
     computed = 0
     bar = Progress(
-        total, initial=scan.done, counts=counts, enabled=progress, stream=stream, desc=spec.name
+        total, initial=done, counts=counts, enabled=progress, stream=stream, desc=spec.name
     )
     failure: BaseException | None = None
 
@@ -544,7 +650,7 @@ def _compute(
         # Save each finished case at once (atomically), count it, tell the listener.
         nonlocal computed, on_case
         for case_id, payload in results:
-            record = _save(cases_dir, log, in_flight.pop(case_id), payload, code, executor.where)
+            record = _save(cases_dir, log, in_flight.pop(case_id), payload, save, executor.where)
             computed += 1
             counts[record["status"]] += 1
             bar.update(status=record["status"])
@@ -557,7 +663,7 @@ def _compute(
                     case = next(pending, None)
                     if case is None:
                         break
-                    executor.submit(case.case_id, case.config)
+                    executor.submit(case.case_id, case.run)
                     in_flight[case.case_id] = case
                 if not in_flight:
                     break

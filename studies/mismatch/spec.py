@@ -45,7 +45,7 @@ Layout (every table optional except ``name``; omitted keys take :data:`DEFAULT_C
     [report]
     metrics = ["settling_time_s", "residual_vibration_m", "peak_tip_deflection_m"]
 
-Every case is a complete plain dict in normal form (:func:`studies.config.normalise_config`),
+Every case is a complete run (:class:`studies.run.RunSpec`, its dict form the normal form),
 so it runs anywhere and its identity is its configuration: ``tip_mass = [0, 0.0]`` is one
 value, and a grid point equal to the base is the nominal case. The study always includes
 its nominal case (the base configuration) for the report.
@@ -85,26 +85,23 @@ without building a case, and a study of more than ``max_cases`` cases (default
 from __future__ import annotations
 
 import copy
+import importlib
 import itertools
 import math
 import tomllib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from fem_plant.errors import InputError, InputTypeError
-from studies.config import (
-    DEFAULT_CONFIG,
-    PARAMETER_ERRORS,
-    config_id,
-    get_key,
-    normalise_config,
-    set_key,
-)
+from mpc.validation import check_integer, is_real
 from studies.metrics import METRICS
+from studies.predictor import PARAMETER_ERRORS
+from studies.run import PARTS, RunSpec, check_memory, is_key, set_key
 
 __all__ = [
     "COMBINATIONS_CHECKED",
@@ -124,16 +121,10 @@ COMBINATIONS_CHECKED = 2_000
 #: The ``format`` of ``study.json``.
 STUDY_FORMAT = "flexlink-mpc study v2"
 
-_TOP_LEVEL = {
-    "name",
-    "description",
-    "scheduler",
-    "grid",
-    "sweep",
-    "monte_carlo",
-    "report",
-    *DEFAULT_CONFIG,
-}
+#: The keys of a study file beside a run's own (``plant``, the plant kinds' keys, the parts).
+_STUDY_KEYS = (
+    "name", "description", "scheduler", "imports", "grid", "sweep", "monte_carlo", "report",
+)  # fmt: skip
 #: The Monte Carlo distributions, with their required and optional parameters.
 DISTRIBUTIONS: dict[str, tuple[set[str], set[str]]] = {
     "normal": ({"std"}, {"mean"}),
@@ -158,19 +149,19 @@ _GROUPS = {
 
 @dataclass(frozen=True)
 class Case:
-    """One case: its identity, a label of what varied, and its complete configuration.
+    """One case: its identity, a label of what varied, and its complete run.
 
     Attributes
     ----------
     case_id : str
-        :func:`studies.config.config_id` of ``config``.
+        The run's identity (:meth:`studies.run.RunSpec.run_id`).
     label : str
         ``"nominal"`` or the varied values, ``"key=value, ..."``.
     variation : dict
         The varied keys' values in this case (empty for the nominal; every key's value is
-        in ``config``).
-    config : dict
-        The configuration in normal form.
+        in ``run``).
+    run : RunSpec
+        The case's run.
     part : str
         ``"grid"`` (the nominal, or a grid point at the base), ``"sweep"`` or
         ``"monte_carlo"``.
@@ -181,9 +172,14 @@ class Case:
     case_id: str
     label: str
     variation: dict[str, Any]
-    config: dict[str, Any]
+    run: RunSpec
     part: str = "grid"
     sweep_key: str | None = None
+
+    @property
+    def config(self) -> dict[str, Any]:
+        """The run's dict form (its normal form)."""
+        return self.run.to_dict()
 
 
 @dataclass(frozen=True, eq=False)
@@ -195,8 +191,8 @@ class StudySpec:
     name : str
         Folder name under the results root.
     description : str
-    base : dict
-        The nominal case configuration, in normal form.
+    base : RunSpec
+        The nominal case.
     grid : dict[str, list]
         Dotted key -> distinct normalised values (Cartesian product).
     sweep : dict[str, list[dict]]
@@ -214,7 +210,7 @@ class StudySpec:
 
     name: str
     description: str
-    base: dict[str, Any]
+    base: RunSpec
     grid: dict[str, list[Any]] = field(default_factory=dict)
     sweep: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
     monte_carlo: dict[str, Any] = field(default_factory=dict)
@@ -244,15 +240,20 @@ class StudySpec:
         """Points of the grid (1 without a grid)."""
         return math.prod(len(v) for v in self.grid.values())
 
-    @property
+    @cached_property
     def n_cases(self) -> int:
         """Distinct cases, from the axes (no case is built): the nominal, plus every grid
         point times (its base with a sweep, the sweep levels and the Monte Carlo samples),
-        less the grid point equal to the nominal (see the module docstring)."""
+        less the grid point equal to the nominal (see the module docstring). When a kind
+        and a setting of one kind vary together (``plant`` with ``fem_elements``), the
+        kinds without that setting merge its values into one case: the cases are counted
+        (each built once)."""
+        if self._kinds_merge:
+            return sum(1 for _ in self.iter_cases())
         samples = self.monte_carlo.get("n_cases", 0)
         with_base = bool(self.sweep) or not self.monte_carlo
         per_point = with_base + self.n_sweep_levels + samples
-        base_in_grid = all(get_key(self.base, k) in values for k, values in self.grid.items())
+        base_in_grid = all(_value(self.base, k) in values for k, values in self.grid.items())
         # Draws that repeat a case (a choice draws the same values twice, or the base's):
         # at every grid point; draws at the base repeat the grid point's base case where it
         # has one, else all but the first of them.
@@ -264,6 +265,15 @@ class StudySpec:
         return n - (with_base and base_in_grid)
 
     @property
+    def _kinds_merge(self) -> bool:
+        """Whether a varied setting is absent from a varied kind (its values then merge)."""
+        varied = self.varied_keys
+        for key in varied:
+            if _kind_key(key) in varied and key != _kind_key(key):
+                return True
+        return False
+
+    @property
     def _draw_repeats(self) -> tuple[int, int]:
         """(draws equal to an earlier draw or to a sweep level, draws equal to the base)."""
         if not self.monte_carlo or self._samples is None:
@@ -273,7 +283,7 @@ class StudySpec:
         seen: list[dict[str, Any]] = []
         repeats = at_base = 0
         for row in self._samples:
-            diff = {k: v for k, v in zip(keys, row, strict=True) if v != get_key(self.base, k)}
+            diff = {k: v for k, v in zip(keys, row, strict=True) if v != _value(self.base, k)}
             if not diff:
                 at_base += 1
             elif diff in seen or any(diff == level for level in levels):
@@ -300,21 +310,19 @@ class StudySpec:
         ``"nominal"``), then the grid points (last key fastest), each with its base (with a
         sweep, or without Monte Carlo), its sweep levels (axis by axis) and its Monte Carlo
         samples. A case equal to the nominal is the nominal (not repeated)."""
-        base_id = config_id(self.base)
+        base_id = self.base.run_id()
         yield Case(base_id, "nominal", {}, self.base)
         seen = {base_id}
         for point in itertools.product(*self.grid.values()):
             for part, axis, changes in self._rows():
                 variation = dict(zip(self.grid, point, strict=True)) | changes
-                config = copy.deepcopy(self.base)
-                for key, value in variation.items():
-                    set_key(config, key, value)
-                cid = config_id(config)
+                run = self.base.with_changes(variation)
+                cid = run.run_id()
                 if cid in seen:
                     continue
                 seen.add(cid)
                 label = ", ".join(f"{k}={_short(v)}" for k, v in variation.items())
-                yield Case(cid, label, variation, config, part, axis)
+                yield Case(cid, label, variation, run, part, axis)
 
     def cases(self) -> list[Case]:
         """:meth:`iter_cases` as a list (for small studies; the runner iterates lazily)."""
@@ -326,7 +334,7 @@ class StudySpec:
             "format": STUDY_FORMAT,
             "name": self.name,
             "description": self.description,
-            "base": self.base,
+            "base": self.base.to_dict(),
             "grid": self.grid,
             "sweep": self.sweep,
             "monte_carlo": self.monte_carlo,
@@ -359,8 +367,9 @@ def _group(key: str) -> str | None:
     return None
 
 
-def _check_leaf(base: dict[str, Any], dotted: str, where: str) -> None:
-    """A varied key must name a value (a leaf) of the configuration."""
+def _check_leaf(base: RunSpec, dotted: str, where: str, varied: Any = ()) -> None:
+    """A varied key must name a value (a leaf) of a run, of a setting the base's kind has
+    (unless the kind is varied too)."""
     parts = dotted.split(".")
     if (
         parts[:2] == ["predictor", "errors"]
@@ -370,28 +379,28 @@ def _check_leaf(base: dict[str, Any], dotted: str, where: str) -> None:
         raise InputError(
             f"{where}.{dotted}: unknown parameter error; expected one of {sorted(PARAMETER_ERRORS)}"
         )
-    node: Any = base
-    for i, part in enumerate(parts):
-        if not isinstance(node, dict) or part not in node:
-            here = ".".join(parts[:i]) or "the configuration"
-            options = sorted(node) if isinstance(node, dict) else []
-            raise InputError(
-                f"{where}.{dotted}: not a configuration key ({part!r} is not in {here}; "
-                f"expected one of {options})"
-            )
-        node = node[part]
-    if isinstance(node, dict):
+    if is_key(dotted):
+        kind_key = "plant" if parts[0] not in PARTS else f"{parts[0]}.kind"
+        try:
+            base.get(dotted)
+        except KeyError:
+            if kind_key not in varied:
+                kind = base.get(kind_key)
+                raise InputError(
+                    f"{where}.{dotted}: not a setting of the base's {kind_key} {kind!r} (vary "
+                    f"{kind_key} too, or leave it out)"
+                ) from None
+        return
+    try:
+        value = base.get(dotted)
+    except KeyError:
+        value = None
+    if isinstance(value, dict) or dotted in PARTS or dotted == "predictor.errors":
         raise InputError(f"{where}.{dotted}: names a table, not a value")
+    raise InputError(f"{where}.{dotted}: not a configuration key of a run")
 
 
-def _with(base: dict[str, Any], changes: dict[str, Any]) -> dict[str, Any]:
-    config = copy.deepcopy(base)
-    for key, value in changes.items():
-        set_key(config, key, value)
-    return config
-
-
-def _check_distribution(key: str, spec: Any, base: dict[str, Any]) -> None:
+def _check_distribution(key: str, spec: Any, base: RunSpec) -> None:
     where = f"monte_carlo.distributions.{key}"
     if not isinstance(spec, dict) or spec.get("kind") not in DISTRIBUTIONS:
         raise InputError(
@@ -410,18 +419,15 @@ def _check_distribution(key: str, spec: Any, base: dict[str, Any]) -> None:
         if not isinstance(values, list) or len(values) < 2:
             raise InputError(f"{where}.values: must be a list of 2 or more values, got {values!r}")
         return
-    if not isinstance(get_key(base, key), float):
+    value = _value(base, key)
+    if not isinstance(value, float):
         raise InputError(
             f"{where}: only real-valued keys can be drawn from a {spec['kind']} distribution, "
-            f"and {key} = {get_key(base, key)!r} is not one (use kind = 'choice', or [grid])"
+            f"and {key} = {value!r} is not one (use kind = 'choice', or [grid])"
         )
     for name in allowed - {"kind"}:
         value = spec.get(name, 0.0)
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float)
-            or not math.isfinite(value)
-        ):
+        if not (is_real(value) and math.isfinite(value)):
             raise InputError(f"{where}.{name}: must be a finite number, got {value!r}")
     if spec["kind"] == "normal" and not spec["std"] > 0:
         raise InputError(
@@ -451,23 +457,70 @@ def _count_text(
     return " x ".join(parts) + (" + the nominal" if nominal_apart else ", the nominal the base")
 
 
-def _checked(base: dict[str, Any], changes: dict[str, Any], where: str) -> dict[str, Any]:
-    """The base with ``changes`` in normal form (built when a built key changes), errors
-    under ``where``."""
+def _checked(
+    base: RunSpec, changes: dict[str, Any], where: str, *, build: bool = False
+) -> RunSpec:
+    """The base with ``changes`` (checked, its memory too; built when ``build`` or a key
+    of the controller's design changes), errors under ``where``."""
     try:
-        config = normalise_config(_with(base, changes))
-        if any(key.startswith(_BUILT_KEYS) for key in changes):
+        run = base.with_changes(changes)
+        check_memory(run)
+        if build or any(key.startswith(_BUILT_KEYS) for key in changes):
             from studies.build import build_run
 
-            build_run(config, check_memory=False)
+            build_run(run, memory=False)
     except InputError as err:
         kind = InputTypeError if isinstance(err, TypeError) else InputError
         raise kind(f"{where}: {err}") from None
-    return config
+    return run
+
+
+def _value(run: RunSpec, key: str) -> Any:
+    """A varied key's normal value in a run (a run of a kind without it: None)."""
+    try:
+        return run.get(key)
+    except KeyError:
+        return None
+
+
+def _kind_key(key: str) -> str:
+    """The key of the kind whose setting ``key`` may be: ``plant``, ``controller.kind``."""
+    top = key.split(".", 1)[0]
+    return f"{top}.kind" if top in PARTS else "plant"
+
+
+def _normal(
+    base: RunSpec,
+    changes: dict[str, Any],
+    where: str,
+    kinds: dict[str, list[Any]],
+) -> dict[str, Any]:
+    """The normal value of each key of ``changes`` set into the base (checked; see
+    :func:`_checked`). A setting the base's kind lacks (a mesh on a reduced base) is
+    normalised in a run of the first varied kind (``kinds``: kind key -> its grid values)
+    that has it, so that its values are told apart."""
+    run = _checked(base, changes, where)
+    out = {}
+    for key in changes:
+        try:
+            out[key] = run.get(key)
+            continue
+        except KeyError:
+            pass
+        for kind in kinds.get(_kind_key(key), []):
+            other = _checked(base, {_kind_key(key): kind, **changes}, where)
+            try:
+                out[key] = other.get(key)
+                break
+            except KeyError:
+                continue
+        else:
+            out[key] = None
+    return out
 
 
 def _normal_choice(
-    base: dict[str, Any], key: str, spec: dict[str, Any], notes: list[str]
+    base: RunSpec, key: str, spec: dict[str, Any], notes: list[str]
 ) -> dict[str, Any]:
     """A distribution with a ``choice``'s values normalised and checked, each once."""
     if spec["kind"] != "choice":
@@ -475,7 +528,7 @@ def _normal_choice(
     where = f"monte_carlo.distributions.{key}.values"
     distinct: list[Any] = []
     for i, value in enumerate(spec["values"]):
-        normal = get_key(_checked(base, {key: value}, f"{where}[{i}] = {value!r}"), key)
+        normal = _normal(base, {key: value}, f"{where}[{i}] = {value!r}", {})[key]
         if normal in distinct:
             notes.append(f"{where}: {value!r} repeats a value of the list; drawn as one")
             continue
@@ -487,7 +540,7 @@ def _normal_choice(
 
 def _sweep(
     raw: dict[str, Any],
-    base: dict[str, Any],
+    base: RunSpec,
     grid: dict[str, Any],
     mc: dict[str, Any],
     notes: list[str],
@@ -499,13 +552,13 @@ def _sweep(
     for axis, values in raw.items():
         named = all(isinstance(v, dict) for v in values)
         if named:
-            if "." in axis and get_key(base, axis, None) is not None:
+            if "." in axis and is_key(axis):
                 raise InputError(
                     f"sweep.{axis}: a configuration key takes a list of values, not tables"
                 )
             levels_in = values
         else:
-            _check_leaf(base, axis, "sweep")
+            _check_leaf(base, axis, "sweep", grid)
             levels_in = [{axis: v} for v in values]
         levels: list[dict[str, Any]] = []
         for i, changes in enumerate(levels_in):
@@ -513,12 +566,11 @@ def _sweep(
             if not changes:
                 raise InputError(f"{where}: a level must set at least one key")
             for key in changes:
-                _check_leaf(base, key, f"sweep.{axis}[{i}]" if named else "sweep")
+                _check_leaf(base, key, f"sweep.{axis}[{i}]" if named else "sweep", grid)
                 if key in grid:
                     raise InputError(f"sweep.{axis}: {key} is also varied in [grid]")
-            config = _checked(base, changes, where)
-            normal = {key: get_key(config, key) for key in changes}
-            if all(get_key(base, k) == v for k, v in normal.items()):
+            normal = _normal(base, changes, where, grid)
+            if all(_value(base, k) == v for k, v in normal.items()):
                 notes.append(f"sweep.{axis}: {values[i]!r} is the base level; not repeated")
                 continue
             if normal in seen:
@@ -529,6 +581,17 @@ def _sweep(
         if levels:
             out[axis] = levels
     return out
+
+
+def _import_kinds(modules: Any) -> None:
+    """Import the modules a study names (``imports``): each may register kinds of its own."""
+    if not isinstance(modules, list) or not all(isinstance(m, str) for m in modules):
+        raise InputError(f"imports: must be a list of module names, got {modules!r}")
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError as err:
+            raise InputError(f"imports: cannot import {name!r}: {err}") from None
 
 
 def _check_max_cases(max_cases: Any) -> int:
@@ -551,10 +614,14 @@ def study_from_dict(
     max_cases = _check_max_cases(max_cases)
     if not isinstance(data, dict):
         raise InputTypeError(f"study: must be a table, got {data!r}")
+    _import_kinds(data.get("imports", []))
+    from studies.registry import PLANTS
+
+    top_level = {*_STUDY_KEYS, "plant", *PARTS, *(k for e in PLANTS for k in e.settings.keys())}
     for key in data:
-        if key not in _TOP_LEVEL:
+        if key not in top_level:
             raise InputError(
-                f"{key}: unknown key in {source}; expected one of {sorted(_TOP_LEVEL)}"
+                f"{key}: unknown key in {source}; expected one of {sorted(top_level)}"
             )
     name = data.get("name")
     if (
@@ -625,9 +692,10 @@ def study_from_dict(
 
     # ---- the base, the structure of the axes
     notes: list[str] = []
-    base = normalise_config({k: v for k, v in data.items() if k in DEFAULT_CONFIG})
+    base = RunSpec.from_dict({k: v for k, v in data.items() if k not in _STUDY_KEYS})
+    check_memory(base)
     for key in raw_grid:
-        _check_leaf(base, key, "grid")
+        _check_leaf(base, key, "grid", raw_grid)
     if mc:
         for key in mc:
             if key not in ("n_cases", "seed", "distributions"):
@@ -635,14 +703,12 @@ def study_from_dict(
                     f"monte_carlo.{key}: unknown key; expected one of "
                     "['distributions', 'n_cases', 'seed']"
                 )
-        seed = mc.get("seed", 0)
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise InputError(f"monte_carlo.seed: must be an integer >= 0, got {seed!r}")
+        seed = check_integer("monte_carlo.seed", mc.get("seed", 0), minimum=0)
         dists = mc.get("distributions", {})
         if not isinstance(dists, dict) or not dists:
             raise InputError("monte_carlo.distributions: must name at least one key")
         for key, dist in dists.items():
-            _check_leaf(base, key, "monte_carlo.distributions")
+            _check_leaf(base, key, "monte_carlo.distributions", raw_grid)
             if key in raw_grid:
                 raise InputError(f"monte_carlo.distributions.{key}: also varied in [grid]")
             _check_distribution(key, dist, base)
@@ -654,16 +720,7 @@ def study_from_dict(
     for key, values in raw_grid.items():
         distinct: list[Any] = []
         for i, value in enumerate(values):
-            try:
-                config = normalise_config(_with(base, {key: value}))
-                if key.startswith(_BUILT_KEYS):
-                    from studies.build import build_run
-
-                    build_run(config, check_memory=False)
-            except InputError as err:
-                kind = InputTypeError if isinstance(err, TypeError) else InputError
-                raise kind(f"grid.{key}[{i}] = {value!r}: {err}") from None
-            normal = get_key(config, key)
+            normal = _normal(base, {key: value}, f"grid.{key}[{i}] = {value!r}", raw_grid)[key]
             if normal in distinct:
                 notes.append(f"grid.{key}: {value!r} repeats a value of the list; run once")
                 continue
@@ -686,7 +743,7 @@ def study_from_dict(
             extremes[key] = sorted({min(drawn), max(drawn)})
             for value in extremes[key]:
                 try:
-                    normalise_config(_with(base, {key: float(value)}))
+                    check_memory(base.with_changes({key: float(value)}))
                 except InputError as err:
                     raise InputError(
                         f"monte_carlo.distributions.{key}: draws reach {float(value):.6g}, and "
@@ -705,7 +762,7 @@ def study_from_dict(
         for combo in itertools.product(*(axes[k] for k in keys)):
             changes = dict(zip(keys, combo, strict=True))
             try:
-                normalise_config(_with(base, changes))
+                check_memory(base.with_changes(changes))
             except InputError as err:
                 where = ", ".join(f"{k} = {_short(v)}" for k, v in changes.items())
                 raise InputError(f"grid: the case with {where}: {err}") from None

@@ -1,30 +1,59 @@
-"""Which view a run goes to, its colour and its name in a legend (from the run's key)."""
+"""Which view a run goes to, its colour and its name in a legend (from the run's key).
+
+The plant and controller parts of a key (``fem/mpc``) are looked up in the registries
+(:mod:`studies.registry`: each kind's label, short name and colour); other parts (the
+summary's ``best``, ``nominal``, ``worst``) have their own colours here.
+"""
 
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import Any
 
 from fem_plant.errors import InputError
 
-#: Legend names of the plant part of a key (other parts are shown as they are).
-PLANT_LABELS = {"fem": "FEM truth", "reduced": "reduced process"}
-#: Short plant names for the open-loop legends, where plants are compared.
-PLANT_SHORT = {"fem": "FEM", "reduced": "reduced"}
-#: Legend names of the controller part of a key.
-CONTROLLER_LABELS = {"mpc": "MPC", "pi": "PI"}
-
-#: Run colour by the key's last part (first matching prefix wins).
-_CONTROLLER_COLOURS: dict[str, tuple[int, int, int]] = {
-    "mpc": (31, 119, 180),
-    "pi": (255, 127, 14),
+#: Run colour of the summary recording's roles (the key's last part).
+_ROLE_COLOURS: dict[str, tuple[int, int, int]] = {
     "best": (44, 160, 44),
     "nominal": (31, 119, 180),
     "worst": (214, 39, 40),
 }
-#: Open-loop tests compare the plants: the FEM truth red, the reduced process blue (as the
-#: paper job's Figs. 4 and 5).
-_PLANT_COLOURS: dict[str, tuple[int, int, int]] = {"fem": (214, 39, 40), "reduced": (31, 119, 180)}
+
+
+def _plant(name: str) -> Any:
+    from studies.registry import PLANTS
+
+    return PLANTS.get(name)
+
+
+def _controller(name: str) -> Any:
+    from studies.registry import CONTROLLERS
+
+    return CONTROLLERS.get(name)
+
+
+def _controller_label(name: str) -> str:
+    entry = _controller(name)
+    return entry.label if entry is not None else name
+
+
+def _plant_short(name: str) -> str:
+    entry = _plant(name)
+    return entry.short if entry is not None else name
+
+
+def _approximate(name: str) -> bool:
+    """A plant that stands in for the truth (its kind's ``approximate``: the reduced
+    process): drawn lighter, thinner and over the truth where they share a view."""
+    entry = _plant(name)
+    return bool(entry is not None and entry.approximate)
+
+
+def _truth(name: str) -> bool:
+    """A registered plant that is a truth (the FEM): drawn wide, under the others."""
+    entry = _plant(name)
+    return bool(entry is not None and not entry.approximate)
 _FALLBACK_COLOURS: tuple[tuple[int, int, int], ...] = (
     (148, 103, 189),
     (140, 86, 75),
@@ -95,6 +124,13 @@ class RunInfo:
         return self.parts[-1]
 
     @property
+    def predicts(self) -> bool:
+        """Whether the run's controller records predictions (its kind's ``predictions``:
+        the MPC), so the prediction views are planned before its data arrives."""
+        entry = _controller(self.controller)
+        return bool(entry is not None and entry.predictions)
+
+    @property
     def open_loop(self) -> bool:
         """Runs whose last key part starts with ``open_loop`` are open-loop tests."""
         return self.controller.startswith(_OPEN_LOOP)
@@ -108,32 +144,34 @@ class RunInfo:
     def label(self) -> str:
         """Name in the legends of its views: the controller (closed loop) or the plant."""
         if self.open_loop:
-            return PLANT_SHORT.get(self.plant, self.plant or self.name)
+            return _plant_short(self.plant) if self.plant else self.name
         middle = "/".join(self.parts[1:-1])
-        label = CONTROLLER_LABELS.get(self.controller, self.controller)
+        label = _controller_label(self.controller)
         return f"{middle} {label}" if middle else label
 
     @property
     def full_label(self) -> str:
         """Plant and controller, for views that mix plants (solver, errors)."""
-        plant = PLANT_SHORT.get(self.plant, self.plant)
-        label = CONTROLLER_LABELS.get(self.controller, self.controller)
+        plant = _plant_short(self.plant)
+        label = _controller_label(self.controller)
         if self.open_loop:
             label = test_title(self.controller)
         return f"{plant} {label}".strip()
 
     @property
     def colour(self) -> tuple[int, int, int]:
-        """Closed loop: by controller, lighter on the reduced process; open loop: by plant."""
+        """Closed loop: by controller, lighter on an approximate plant (the reduced process);
+        open loop: by plant."""
+        fallback = _FALLBACK_COLOURS[self.index % len(_FALLBACK_COLOURS)]
         if self.open_loop:
-            return _PLANT_COLOURS.get(
-                self.plant, _FALLBACK_COLOURS[self.index % len(_FALLBACK_COLOURS)]
-            )
-        base = next(
-            (rgb for key, rgb in _CONTROLLER_COLOURS.items() if self.controller.startswith(key)),
-            _FALLBACK_COLOURS[self.index % len(_FALLBACK_COLOURS)],
+            plant = _plant(self.plant)
+            return plant.colour if plant is not None else fallback
+        controller = _controller(self.controller)
+        role = next(
+            (rgb for key, rgb in _ROLE_COLOURS.items() if self.controller.startswith(key)), None
         )
-        if self.plant == "reduced":
+        base = controller.colour if controller is not None else role or fallback
+        if _approximate(self.plant):
             r, g, b = (round(c + 0.45 * (255 - c)) for c in base)
             return (r, g, b)
         return base
@@ -144,7 +182,7 @@ class RunInfo:
         for rgb, word in _COLOUR_NAMES.items():
             if rgb == self.colour:
                 return word
-            if self.plant == "reduced" and not self.open_loop:
+            if _approximate(self.plant) and not self.open_loop:
                 light = tuple(round(c + 0.45 * (255 - c)) for c in rgb)
                 if light == self.colour:
                     return f"light {word}"
@@ -154,25 +192,26 @@ class RunInfo:
     def stroke(self) -> float:
         """Width factor of the run's beam lines: where plants share a beam view (open-loop
         tests) the FEM is drawn wider, under the reduced process."""
-        return 2.0 if self.open_loop and self.plant == "fem" else 1.0
+        return 2.0 if self.open_loop and _truth(self.plant) else 1.0
 
     @property
     def draw_order(self) -> float:
         """2-D draw order offset: the reduced process over the FEM."""
-        return 0.5 if self.plant == "reduced" else 0.0
+        return 0.5 if _approximate(self.plant) else 0.0
 
     @property
     def line_width(self) -> float:
         """Series line width, ui points: where plants share a plot (open-loop tests) the
         FEM is drawn wide and the reduced process thin on top of it, so both stay visible."""
-        if self.open_loop and self.plant == "fem":
+        if self.open_loop and _truth(self.plant):
             return 3.0
         return 1.5
 
 
 def plant_title(plant: str) -> str:
-    """``"fem"`` -> ``"FEM truth"``; ``""`` -> ``""``."""
-    return PLANT_LABELS.get(plant, plant)
+    """``"fem"`` -> ``"FEM truth"`` (its registry label); ``""`` -> ``""``."""
+    entry = _plant(plant) if plant else None
+    return entry.label if entry is not None else plant
 
 
 def test_title(group: str) -> str:
@@ -182,6 +221,6 @@ def test_title(group: str) -> str:
 
 
 def plant_order(plants: list[str]) -> list[str]:
-    """Distinct plants, the FEM truth first, the others in order of appearance."""
+    """Distinct plants, the truths (the FEM) first, the others in order of appearance."""
     seen = list(dict.fromkeys(plants))
-    return sorted(seen, key=lambda p: (p != "fem", seen.index(p)))
+    return sorted(seen, key=lambda p: (not _truth(p), seen.index(p)))

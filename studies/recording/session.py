@@ -104,8 +104,8 @@ class RecordingSession:
         group's largest tip deflection at no more than 0.35 L; 1 until then).
     plan : iterable of str, or mapping of str to bool
         Keys of the runs to come, for the layout shown while they run, and whether each
-        will have MPC predictions (for a plain list: the runs whose last key part is
-        ``mpc``).
+        will have predictions (for a plain list: the runs whose last key part names a
+        controller kind that records them, ``studies.registry``: the MPC).
     spawn, connect
         Also stream to a viewer started here, and/or to the viewer at ``connect``
         (``rerun+http://HOST:PORT/proxy``); see :func:`viewer_sinks`.
@@ -156,7 +156,7 @@ class RecordingSession:
         self.interval = float(interval)
         self._entries: dict[str, Entry] = {}
         if not isinstance(plan, Mapping):
-            plan = {k: k.split("/")[-1] == "mpc" for k in plan}
+            plan = {k: RunInfo(check_run_name(k), 0).predicts for k in plan}
         expects = plan
         for key, predictions in expects.items():
             self._announce(check_run_name(key), predictions=bool(predictions))
@@ -188,7 +188,7 @@ class RecordingSession:
         :meth:`add`). Pass the finished trajectory to :meth:`add`.
         """
         check_run_name(name)
-        self._announce(name, predictions=name.split("/")[-1] == "mpc")
+        self._announce(name, predictions=RunInfo(name, 0).predicts)
         last = [time.perf_counter()]
 
         def on_sample(k: int, partial: Callable[[], Trajectory]) -> None:

@@ -31,11 +31,13 @@ from studies.mismatch.report.findings import findings
 from studies.mismatch.report.parameters import Parameter, fill_defaults, study_parameters
 from studies.mismatch.report.summary import summary_runs
 from studies.mismatch.report.text import (
+    controller_text,
     fmt,
     markdown_table,
     metric_header,
     metric_label,
     pct,
+    plant_text,
     slug,
 )
 
@@ -73,17 +75,11 @@ def _rig_changes(truth: dict[str, Any]) -> dict[str, Any]:
 
 def _setup(study: dict[str, Any]) -> list[str]:
     base = study["base"]
-    pred, ctrl, man = base["predictor"], base["controller"], base["manoeuvre"]
+    pred, man = base["predictor"], base["manoeuvre"]
     changes = _rig_changes(base["truth"])  # the runner stores the complete rig
     errors = {k: v for k, v in pred["errors"].items() if v != 0}  # and every error, 0 or not
-    truth = "the Exudyn FEM truth" if base["plant"] == "fem" else (
-        f"the reduced {base['process_modes']}-mode linear truth")  # fmt: skip
-    if base["plant"] == "fem" and base.get("fem_elements"):
-        truth += f" ({base['fem_elements']} elements)"
-    if ctrl["kind"] == "mpc":
-        ctrl_text = f"MPC, Ts = {ctrl['Ts']} s, p = {ctrl['p']}, m = {ctrl['m']}"
-    else:
-        ctrl_text = f"PI (symmetric optimum), Ts = {ctrl['Ts']} s"
+    truth = plant_text(base, "describe")
+    ctrl_text = controller_text(base)
     move = "a set-point step" if not man["move_time"] else (
         f"a quintic move over {man['move_time']} s (previewed)")  # fmt: skip
     return [

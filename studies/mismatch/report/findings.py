@@ -11,7 +11,8 @@ from studies.metrics import METRICS
 from studies.mismatch.dataset import STATUSES
 from studies.mismatch.report.analysis import best_and_worst, case_slice, pretty, ranked_metrics
 from studies.mismatch.report.parameters import Parameter
-from studies.mismatch.report.text import fmt, pct, ratio
+from studies.mismatch.report.text import fmt, pct, plant_text, ratio
+from studies.registry import CONTROLLERS, PLANTS
 
 __all__ = ["findings"]
 
@@ -30,12 +31,22 @@ def findings(
     cases off the one-parameter slices; the never-settled and failed counts."""
     base = study["base"]
     counts = table.status.value_counts()
-    pred, ctrl = base["predictor"], base["controller"]
-    mpc = ctrl["kind"] == "mpc"
-    who = f"the {pred['n_modes']}-mode MPC ({pred['coupling']} coupling, {pred['damping']} "
-    who = who + "damping)" if mpc else "the PI controller"
-    truth = "FEM truth" if base["plant"] == "fem" else f"reduced {base['process_modes']}-mode truth"
-    truth = "reduced and FEM truths" if "plant" in study["varied_keys"] else truth
+    pred = base["predictor"]
+    entry = CONTROLLERS.get(base["controller"].get("kind"))
+    noun = entry.noun if entry is not None else str(base["controller"].get("kind"))
+    if entry is None or entry.uses_model:  # designed on the predictor's model: name it
+        who = (
+            f"the {pred['n_modes']}-mode {noun} ({pred['coupling']} coupling, "
+            f"{pred['damping']} damping)"
+        )
+        short = f"The {pred['n_modes']}-mode {noun}"
+    else:
+        who, short = f"the {noun}", f"The {noun}"
+    truth = plant_text(base, "noun")
+    if "plant" in study["varied_keys"]:
+        kinds = [PLANTS.get(v) for v in study["grid"].get("plant", [])]
+        shorts = [k.short if k is not None else "?" for k in kinds]
+        truth = " and ".join(shorts) + " truths" if shorts else "truths"
     if table.empty:
         return "No case has a result; there is nothing to report."
     out = [
@@ -109,7 +120,6 @@ def findings(
                 f"value (smallest improvement: {least})."
             )
     by_key = {p.key: p for p in params}
-    short = f"The {pred['n_modes']}-mode MPC" if mpc else "The PI controller"
     found = boundaries[boundaries.boundary_found.astype(bool)] if len(boundaries) else boundaries
     for _, b in found.iterrows():
         p = by_key[b["key"]]

@@ -19,59 +19,10 @@ from typing import Any
 import pandas as pd
 
 from studies.mismatch.dataset import flat_config
+from studies.run import key_label
 
 __all__ = ["Parameter", "fill_defaults", "study_parameters"]
 
-_ERROR_NAMES = {
-    "bending_stiffness": "EI error",
-    "beam_density": "beam density error",
-    "hub_inertia": "J_h error",
-    "hub_friction": "B_m error",
-    "torque_constant": "k_u error",
-    "encoder_gain": "encoder gain error",
-    "damping_ratio": "damping ratio error",
-    "actuator_coefficient": "actuator coefficient error",
-    "sensor_coefficient": "sensor coefficient error",
-}
-#: Dotted key -> (readable name, unit).
-_KEY_NAMES = {
-    "predictor.n_modes": ("predictor modes", ""),
-    "predictor.coupling": ("predictor coupling (E1)", ""),
-    "predictor.damping": ("predictor damping model (G7)", ""),
-    "predictor.static_correction": ("static correction of the predictor (S1)", ""),
-    "predictor.tip_mass": ("tip mass assumed by the predictor", "kg"),
-    "truth.tip_mass": ("tip mass on the truth", "kg"),
-    "truth.damping_ratio": ("truth damping ratio", ""),
-    "plant": ("truth plant", ""),
-    "process_modes": ("modes of the reduced truth", ""),
-    "fem_elements": ("FEM elements", ""),
-    "controller.kind": ("controller", ""),
-    "controller.Ts": ("sample time Ts", "s"),
-    "controller.p": ("prediction horizon p", "samples"),
-    "controller.m": ("control horizon m", "samples"),
-    "controller.output_weights": ("output weights", ""),
-    "controller.move_weights": ("move weights", ""),
-    "manoeuvre.set_point_deg": ("set point", "deg"),
-    "manoeuvre.duration": ("duration", "s"),
-    "manoeuvre.move_time": ("move time", "s"),
-    "manoeuvre.noise_std": ("sensor noise std [v_theta, v_oc]", "V"),
-    "manoeuvre.seed": ("noise seed", ""),
-    # The imperfections (docs/modeling.md I1-I7).
-    "loop.delay": ("computational delay (I1)", "s"),
-    "loop.v_theta_bits": ("encoder ADC bits (I2)", "bits"),
-    "loop.v_oc_bits": ("sensor ADC bits (I2)", "bits"),
-    "truth.amplifier.motor_time_constant": ("motor amplifier time constant (I3)", "s"),
-    "truth.amplifier.motor_slew_rate": ("motor amplifier slew rate (I3)", "V/s"),
-    "truth.amplifier.piezo_time_constant": ("piezo amplifier time constant (I3)", "s"),
-    "truth.amplifier.piezo_slew_rate": ("piezo amplifier slew rate (I3)", "V/s"),
-    "truth.hub.coulomb_friction": ("hub Coulomb friction (I4)", "N m"),
-    "truth.hub.breakaway_torque": ("hub breakaway torque (I4)", "N m"),
-    "truth.gravity": ("gravity in the plane (I5)", "m/s^2"),
-    "truth.gravity_direction": ("gravity direction (I5)", "rad"),
-    "truth.film_mechanics": ("film mass and stiffness (I6)", ""),
-    "predictor.film_mechanics": ("films known to the predictor (I6)", ""),
-    "truth.sensor.input_resistance": ("sensor input resistance (I7)", "ohm"),
-}
 #: The nominal value of a key that neither the base nor the case gives (the paper rig's).
 DEFAULT = "default"
 
@@ -187,10 +138,7 @@ def study_parameters(table: pd.DataFrame, study: dict[str, Any]) -> list[Paramet
             kind = "categorical"
         parts = key.split(".")
         relative = parts[:2] == ["predictor", "errors"] and len(parts) == 3
-        if relative:
-            name, unit = _ERROR_NAMES.get(parts[2], f"{parts[2]} error"), "%"
-        else:
-            name, unit = _KEY_NAMES.get(key, (key, ""))
+        name, unit = key_label(key) or (key, "")  # from the field that defines the key
         sampled = key not in study["grid"]
         values = tuple(found)
         params.append(Parameter(key, name, unit, kind, values, nominal[key], relative, sampled))

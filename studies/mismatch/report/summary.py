@@ -18,22 +18,26 @@ import pandas as pd
 
 from fem_plant.rig import RigSpec
 from studies.metrics import positioning_metrics
+from studies.run import truth_rig
 from studies.trajectory import Trajectory
 
 __all__ = ["case_rig", "summary_runs"]
 
 
 def case_rig(row: pd.Series) -> RigSpec:
-    """The truth rig of a case: the paper's rig with the case's ``truth.*`` columns."""
+    """The truth rig of a case: the paper's rig with the case's ``truth.*`` columns (a
+    ``truth.sensor`` or ``truth.actuator`` column that is empty: a rig without that film)."""
     changes: dict[str, Any] = {}
     for key, value in row.items():
-        if isinstance(key, str) and key.startswith("truth.") and not pd.isna(value):
+        if key in ("truth.sensor", "truth.actuator") and pd.isna(value):
+            changes[key.split(".")[1]] = None
+        elif isinstance(key, str) and key.startswith("truth.") and not pd.isna(value):
             *path, leaf = key.split(".")[1:]
             node = changes
             for part in path:
                 node = node.setdefault(part, {})
             node[leaf] = value.item() if hasattr(value, "item") else value
-    return RigSpec.paper().replace(**changes)
+    return truth_rig(changes)
 
 
 def summary_runs(

@@ -43,6 +43,7 @@ import pandas as pd
 
 from studies.metrics import METRICS
 from studies.mismatch.report.text import fmt, markdown_table, metric_header, metric_label, slug
+from studies.registry import CONTROLLERS
 
 __all__ = [
     "case_class",
@@ -176,7 +177,8 @@ def _groups(table: pd.DataFrame, study: dict[str, Any]) -> list[tuple[str, pd.Da
     for values, group in table.groupby(keys, sort=False, dropna=False):
         values = values if isinstance(values, tuple) else (values,)
         if keys == ["controller.kind"]:
-            name = str(values[0]).upper()
+            entry = CONTROLLERS.get(values[0])
+            name = entry.label if entry is not None else str(values[0])
         else:
             name = ", ".join(f"{k}={v}" for k, v in zip(keys, values, strict=True))
         out.append((name, group))

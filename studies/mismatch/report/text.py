@@ -1,4 +1,5 @@
-"""How the report writes things: metric names and display units, numbers, Markdown tables.
+"""How the report writes things: metric names and display units, the kinds' names,
+numbers, Markdown tables.
 
 Names, units and display units of the metrics are their registry's
 (:data:`studies.metrics.METRICS`: lengths shown in mm).
@@ -16,14 +17,17 @@ from typing import Any
 
 import pandas as pd
 
+from mpc.errors import InputError
 from studies.metrics import METRICS
 
 __all__ = [
+    "controller_text",
     "fmt",
     "markdown_table",
     "metric_header",
     "metric_label",
     "pct",
+    "plant_text",
     "ratio",
     "slug",
 ]
@@ -41,6 +45,39 @@ def metric_header(metric: str) -> str:
     """``"residual vibration (mm)"``."""
     entry = METRICS.get(metric)
     return entry.header if entry is not None else metric
+
+
+def plant_text(base: dict[str, Any], how: str = "describe") -> str:
+    """The base's truth plant in words (its registry entry's ``describe`` or ``noun``), from
+    a stored configuration; an unknown kind (an old or foreign record) by its name."""
+    from studies.registry import PLANTS
+
+    entry = PLANTS.get(base.get("plant"))
+    if entry is None:
+        return f"the {base.get('plant')} truth"
+    try:
+        settings = entry.settings.from_dict(
+            {k: base[k] for k in entry.settings.keys() if k in base}
+        )
+    except InputError:
+        return entry.label
+    return getattr(entry, how)(settings)
+
+
+def controller_text(base: dict[str, Any]) -> str:
+    """The base's controller for the setup line: ``"MPC, Ts = 0.01 s, p = 70, m = 5"``."""
+    from studies.registry import CONTROLLERS
+
+    ctrl = base["controller"]
+    entry = CONTROLLERS.get(ctrl.get("kind"))
+    if entry is None:
+        return f"{ctrl.get('kind')}, Ts = {ctrl.get('Ts')} s"
+    try:
+        own = {k: ctrl[k] for k in entry.settings.keys() if k in ctrl}
+        summary = entry.summary(entry.settings.from_dict(own))
+    except InputError:
+        summary = ""
+    return f"{entry.title}, Ts = {ctrl['Ts']} s" + (f", {summary}" if summary else "")
 
 
 def fmt(value: Any, digits: int = 4) -> str:

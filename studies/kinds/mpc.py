@@ -1,0 +1,116 @@
+"""The paper's MPC as a controller kind: cost (35) on the predictor's ZOH model, ProxSuite.
+
+Settings (the ``[controller]`` table beside ``kind`` and ``Ts``): the horizons ``p`` and
+``m`` (G5), the weights on scaled outputs and moves (G6; None: the tuning's), and the
+tuning (``studies.controllers.TUNINGS``; None: ``make_mpc``'s default,
+docs/controller.md). Built by :func:`studies.controllers.make_mpc` on the predictor's rig.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from mpc.errors import InputError
+from mpc.validation import check_integer, check_real, is_real, type_error
+from studies.registry import ControllerContext, ControllerKind, register_controller
+from studies.settings import Settings, param
+
+__all__ = ["MPCSettings"]
+
+
+def _weights(name: str, value: Any) -> tuple[float, float] | None:
+    """None, a number (every entry) or 2 numbers >= 0 -> None or 2 floats."""
+    if value is None:
+        return None
+    items = [value, value] if is_real(value) else value
+    bad = InputError(f"{name}: must be a number or 2 numbers >= 0, got {value!r}")
+    if not isinstance(items, list | tuple) or len(items) != 2:
+        raise bad
+    try:
+        out = tuple(check_real(name, v) for v in items)
+    except InputError:
+        raise bad from None
+    if min(out) < 0:
+        raise InputError(f"{name}: must be >= 0, got {value!r}")
+    return out[0], out[1]
+
+
+@dataclass(frozen=True)
+class MPCSettings(Settings):
+    """The MPC's settings.
+
+    Attributes
+    ----------
+    p, m : int
+        Prediction and control horizons, samples (the paper: 70, 5; m <= p).
+    output_weights, move_weights : tuple of 2 floats, optional
+        W_y on the scaled [v_theta, v_oc] and W_du on the scaled [v_m, v_p] moves (None:
+        1 and the tuning's move weights; a number in a file is every entry's weight).
+    tuning : str, optional
+        A name of ``studies.controllers.TUNINGS`` (``"balanced"``, ``"robust"``); None:
+        ``make_mpc``'s default.
+    """
+
+    p: int = field(default=70, metadata=param("prediction horizon p", "samples"))
+    m: int = field(default=5, metadata=param("control horizon m", "samples"))
+    output_weights: tuple[float, float] | None = field(
+        default=None, metadata=param("output weights")
+    )
+    move_weights: tuple[float, float] | None = field(
+        default=None, metadata=param("move weights")
+    )
+    tuning: str | None = field(default=None, metadata=param("MPC tuning"))
+
+    def __post_init__(self) -> None:
+        p = check_integer("p", self.p, minimum=1, type_error=type_error)
+        m = check_integer("m", self.m, minimum=1, type_error=type_error)
+        if m > p:
+            raise InputError(f"m: must not exceed controller.p = {p}, got {m}")
+        outputs = _weights("output_weights", self.output_weights)
+        if outputs == (0.0, 0.0):
+            raise InputError("output_weights: at least one must be > 0, got [0, 0]")
+        tuning = self.tuning
+        if tuning is not None:
+            from studies.controllers import TUNINGS  # the one list of tunings
+
+            if not isinstance(tuning, str) or tuning not in TUNINGS:
+                raise InputError(f"tuning: must be one of {list(TUNINGS)}, got {tuning!r}")
+        put = object.__setattr__
+        put(self, "p", p)
+        put(self, "m", m)
+        put(self, "output_weights", outputs)
+        put(self, "move_weights", _weights("move_weights", self.move_weights))
+
+
+def _build(context: ControllerContext) -> Any:
+    from studies.controllers import make_mpc
+
+    s: MPCSettings = context.settings
+    return make_mpc(
+        context.rig,
+        context.model.discretize(context.Ts),
+        p=s.p,
+        m=s.m,
+        output_weights=s.output_weights,
+        move_weights=s.move_weights,
+        **({} if s.tuning is None else {"tuning": s.tuning}),
+    )
+
+
+register_controller(
+    ControllerKind(
+        name="mpc",
+        label="MPC",
+        title="MPC",
+        noun="MPC",
+        settings=MPCSettings,
+        build=_build,
+        summary=lambda s: f"p = {s.p}, m = {s.m}",
+        preview=lambda s: s.p,
+        predictions=True,
+        colour=(31, 119, 180),
+        # Its predicted outputs and planned inputs over the horizon, estimate and timings.
+        record_bytes=lambda s: 32 * s.p + 200,
+    )
+)

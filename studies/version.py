@@ -1,0 +1,27 @@
+"""The model version: what a stored case result was simulated with, bumped on purpose.
+
+A mismatch study's results are cached by case (``cases/<id>.json`` with its trajectory):
+the case id says *what* was run (:mod:`studies.run_id`), :data:`MODEL_VERSION` says *with
+which models*: the FEM truth, the reduced model, the controllers and the closed loop
+(``fem_plant``, ``reduced_model``, ``mpc`` and the simulating part of ``studies``). A
+stored result of another version is simulated again on resume; editing a comment, a
+docstring, the runner, the report or a metric does not touch it (metrics are evaluated from
+the saved trajectories: ``studies.mismatch.case.evaluation_key``).
+
+Bump it in the commit that changes any simulated number (a solver setting, a default, a
+model term, a controller default), and say what changed below. ``tests/test_model_version.py``
+fails when a reference run's numbers change while the version stays.
+
+History
+-------
+1 (2026-12-24)
+    The version of the models, controllers and loop of main at the introduction of the
+    version (the results of the six shipped studies of 2026-12-21, re-run identical in every
+    non-timing value).
+"""
+
+from __future__ import annotations
+
+__all__ = ["MODEL_VERSION"]
+
+MODEL_VERSION = 1
