@@ -30,10 +30,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import exudyn as exu
 import numpy as np
 
 from fem_plant.errors import InputError, InputTypeError, RunError
+from fem_plant.exudyn_module import exu
 from fem_plant.rig import RigSpec
 from fem_plant.system import build_system
 
@@ -120,6 +120,7 @@ def linearize(
     outputs: Sequence[str] = ("v_theta", "v_oc"),
     equilibrium: np.ndarray | None = None,
     hub_angle: float = 0.0,
+    reduced_integration: bool = False,
 ) -> LinearizedPlant:
     """Linearize the rig's FEM about a resting state (module docstring).
 
@@ -140,6 +141,9 @@ def linearize(
         default the straight beam at rest.
     hub_angle : float, default 0
         The hub angle of ``equilibrium``, rad (where ``hub="clamped"`` holds it).
+    reduced_integration : bool, default False
+        The cable elements' reduced Gauss integration, as in the plant
+        (:func:`fem_plant.system.build_system`; exact for the straight beam at rest).
     """
     if hub not in ("free", "clamped"):
         raise InputError(f"hub must be 'free' or 'clamped', got {hub!r}")
@@ -157,6 +161,7 @@ def linearize(
         bending_damping=bending_damping,
         hub_angle=hub_angle if equilibrium is not None else 0.0,
         coulomb_friction=False,
+        reduced_integration=reduced_integration,
     )
     q = np.zeros_like(sys_.reference)
     if equilibrium is not None:

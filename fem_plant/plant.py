@@ -10,12 +10,13 @@ import math
 from collections import deque
 from collections.abc import Callable, Sequence
 
-import exudyn as exu
 import numpy as np
 
 from fem_plant.amplifier import AmplifierDynamics
 from fem_plant.damping import bending_damping
 from fem_plant.errors import InputError, InputTypeError, PlantError, RunError
+from fem_plant.exudyn_module import MODULE_NAME as _EXUDYN_MODULE
+from fem_plant.exudyn_module import exu
 from fem_plant.kinematics import angular_momentum, centre_line, slope_angle_difference
 from fem_plant.linearization import LinearizedPlant, linearize
 from fem_plant.mesh import beam_mesh
@@ -78,6 +79,16 @@ MIN_STEP_FLOOR = 1e-8
 MAX_STEP_GROWTH = 8.0
 #: ... the number of steps over which the shortest one bounds the next (see above).
 STEP_GROWTH_WINDOW = 12
+#: The input jump, [v_m, v_p] in V, that gets the full ``jump_substeps`` split; a smaller
+#: jump gets proportionally fewer pieces (None: every jump the full split).
+DEFAULT_JUMP_SCALE: tuple[float, float] | None = None
+#: Hub rotation per integrator step, rad, above which a ``SolveSteps`` call computes a
+#: Jacobian at every step (None: never; Exudyn's modified Newton decides alone).
+DEFAULT_JACOBIAN_UPDATE_ANGLE: float | None = None
+#: Reuse the sparse LU's analysed pattern between factorizations.
+DEFAULT_REUSE_PATTERN = False
+#: Cable2D reduced Gauss integration (useReducedOrderIntegration = 1).
+DEFAULT_REDUCED_INTEGRATION = False
 
 _DRIVES = ("motor", "prescribed")
 _HUB_BC = ("clamped", "free")
@@ -97,6 +108,29 @@ def _check_positive_float(name: str, value: object, unit: str) -> float:
     if not math.isfinite(value) or value <= 0.0:
         raise InputError(f"{name} must be positive and finite ({unit}), got {value!r}")
     return value
+
+
+def _check_nonnegative_float(name: str, value: object, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise InputError(f"{name} must be a real number in {unit}, got {value!r}")
+    value = float(value)
+    if math.isnan(value) or value < 0.0:
+        raise InputError(f"{name} must be >= 0 ({unit}), got {value!r}")
+    return value
+
+
+def _check_bool(name: str, value: object) -> bool:
+    if not isinstance(value, bool | np.bool_):
+        raise InputError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def _check_jump_scale(value: object) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray) or len(value) != 2:
+        raise InputError(f"jump_scale must be None or a pair [v_m, v_p] in V, got {value!r}")
+    return tuple(_check_positive_float(f"jump_scale[{i}]", v, "V") for i, v in enumerate(value))
 
 
 class FemPlant:
@@ -209,6 +243,10 @@ class FemPlant:
     bending_damping : float
         Cable2D bending damping d_b, N m^2 s (of the bare beam's elements; with
         ``rig.film_mechanics`` a layered element gets ``d_b EI_e / EI``, I6).
+    exudyn_module : str
+        Exudyn's compiled module this process runs on, ``"exudynCPPfast"`` or
+        ``"exudynCPP"`` (:mod:`fem_plant.exudyn_module`: the ``FLEXLINK_EXUDYN_FAST``
+        switch).
     """
 
     def __init__(
@@ -227,6 +265,10 @@ class FemPlant:
         max_newton_iterations: int = 25,
         jump_substeps: int = DEFAULT_JUMP_SUBSTEPS,
         stick_stiffness: float | None = None,
+        jump_scale: Sequence[float] | None = DEFAULT_JUMP_SCALE,
+        jacobian_update_angle: float | None = DEFAULT_JACOBIAN_UPDATE_ANGLE,
+        reuse_pattern: bool = DEFAULT_REUSE_PATTERN,
+        reduced_integration: bool = DEFAULT_REDUCED_INTEGRATION,
     ) -> None:
         # ---- validate everything before Exudyn is touched
         if not isinstance(rig, RigSpec):
@@ -268,6 +310,7 @@ class FemPlant:
                 f"max_newton_iterations must be an integer >= 1, got {max_newton_iterations!r}"
             )
         self.rig = rig
+        self.exudyn_module = _EXUDYN_MODULE
         self.n_elements = int(n_elements)
         self.drive = drive
         self.modified_newton = bool(modified_newton)
@@ -284,6 +327,15 @@ class FemPlant:
                 f"jump_substeps must be an integer in [1, {max_split}], got {jump_substeps!r}"
             )
         self.jump_substeps = int(jump_substeps)
+        self.jump_scale = _check_jump_scale(jump_scale)
+        if jacobian_update_angle is None:
+            self.jacobian_update_angle = math.inf
+        else:
+            self.jacobian_update_angle = _check_nonnegative_float(
+                "jacobian_update_angle", jacobian_update_angle, "rad"
+            )
+        self.reuse_pattern = _check_bool("reuse_pattern", reuse_pattern)
+        self.reduced_integration = _check_bool("reduced_integration", reduced_integration)
         if stick_stiffness is None:
             self.stick_stiffness = default_stick_stiffness(rig)
         else:
@@ -336,6 +388,7 @@ class FemPlant:
             modified_newton=self.modified_newton,
             spectral_radius=self.spectral_radius,
             max_iterations=self.max_newton_iterations,
+            reuse_pattern=self.reuse_pattern,
         )
         self._solver = exu.MainSolverImplicitSecondOrder()
         idx = self._sys.node_index
@@ -365,6 +418,7 @@ class FemPlant:
             gravity=gravity,
             coulomb_friction=coulomb_friction,
             stick_stiffness=self.stick_stiffness,
+            reduced_integration=self.reduced_integration,
         )
 
     def _initial_angle(self) -> float:
@@ -435,7 +489,9 @@ class FemPlant:
         self._settings.timeIntegration.endTime = self.step_size
         self._solver.InitializeSolver(mbs, self._settings)
         self._loads = (0.0, 0.0)  # the loads the initial accelerations were computed with
-        self._split_left = 0.0  # s of integration still to take in jump_substeps pieces
+        self._split_left = 0.0  # s of integration still to take in post-jump pieces
+        self._zone_pieces = self.jump_substeps  # pieces per step_size in that zone
+        self._per_step_jacobian_steps = 0  # steps taken with a Jacobian every step
         # The last integrator steps, s (MAX_STEP_GROWTH); empty after reset: the solver's
         # initial accelerations are the consistent ones, any first step is safe.
         self._recent_steps: deque[float] = deque(maxlen=STEP_GROWTH_WINDOW)
@@ -494,10 +550,15 @@ class FemPlant:
         v_m = float(u_applied[0]) if self._hub_mode == "free" else 0.0
         v_p = float(u_applied[1])
         if (v_m, v_p) != self._loads and self.jump_substeps > 1:
-            # The input jumped: the next step_size of integration goes in jump_substeps
-            # pieces (the jump error of generalized-alpha scales with the steps after it).
+            # The input jumped: the next step_size of integration goes in pieces (the jump
+            # error of generalized-alpha scales with the steps after it, and with the jump).
             # With amplifier dynamics the command jumped: its output moves fastest now.
-            self._split_left = self.step_size
+            pieces = self._jump_pieces(v_m - self._loads[0], v_p - self._loads[1])
+            if pieces > 1 or self._split_left == 0.0:
+                if self._split_left > 0.0:  # a zone still running keeps its finer pieces
+                    pieces = max(pieces, self._zone_pieces)
+                self._zone_pieces = pieces
+                self._split_left = self.step_size if pieces > 1 else 0.0
         self._loads = (v_m, v_p)
 
         t_end = self.time + dt
@@ -515,6 +576,20 @@ class FemPlant:
         self.clip_count += int(clipped)
         self._read_state()
         return np.array([self.signals["v_theta"], self.signals["v_oc"]])
+
+    def _jump_pieces(self, d_m: float, d_p: float) -> int:
+        """Pieces of the post-jump zone for an input jump of [d_m, d_p], V.
+
+        ``jump_substeps`` for every jump without ``jump_scale``; with it, a jump the size
+        of ``jump_scale`` (either channel) or larger gets ``jump_substeps`` pieces and a
+        smaller one ``ceil(jump_substeps * |jump| / jump_scale)`` of the larger channel
+        ratio, at least 1 (no split): the jump error is first order in the step after the
+        jump and proportional to the jump (docs/fem_plant.md, "Split by the jump's size").
+        """
+        if self.jump_scale is None:
+            return self.jump_substeps
+        ratio = max(abs(d_m) / self.jump_scale[0], abs(d_p) / self.jump_scale[1])
+        return int(min(self.jump_substeps, max(1, math.ceil(self.jump_substeps * ratio - 1e-9))))
 
     def _set_loads(self, v_m: float, v_p: float) -> None:
         """Motor torque k_u v_m and the G3 moment pair of v_p (V) for the next solve."""
@@ -556,7 +631,7 @@ class FemPlant:
         after a short call the steps grow in stages of that factor.
         """
         t = self.time
-        piece = self.step_size / self.jump_substeps
+        piece = self.step_size / self._zone_pieces
         zone = min(self._split_left, dt)
         if zone > 0.0 and dt - zone < piece:
             zone = dt  # no sliver of a regular step after the zone
@@ -593,6 +668,16 @@ class FemPlant:
         """Advance Exudyn from ``t_start`` to ``t_end`` (s) in ``n_steps`` equal steps."""
         it = self._solver.it
         h = (t_end - t_start) / n_steps
+        # The Jacobian rule, per SolveSteps call: the Jacobian is in absolute coordinates
+        # and goes stale as the hub turns; above jacobian_update_angle of rotation per step
+        # modified Newton wastes iterations on the old one before it takes a new one anyway,
+        # so take one at every step; below it, reuse works (docs/fem_plant.md, "Jacobian").
+        per_step = abs(float(self._v[self._sys.hub_index + 2])) * h > self.jacobian_update_angle
+        newton = self._settings.timeIntegration.newton
+        if newton.modifiedNewtonJacUpdatePerStep != per_step:
+            newton.modifiedNewtonJacUpdatePerStep = per_step
+        if per_step:
+            self._per_step_jacobian_steps += n_steps
         it.startTime = t_start
         it.endTime = t_end
         it.currentStepSize = h
@@ -707,12 +792,14 @@ class FemPlant:
         return total
 
     def solver_statistics(self) -> dict[str, int]:
-        """Solver counters since reset: integrator steps, Newton iterations, Jacobians."""
+        """Solver counters since reset: integrator steps, Newton iterations, Jacobians, and
+        the steps taken with a Jacobian at every step (``jacobian_update_angle``)."""
         it = self._solver.it
         return {
             "steps": self._steps_taken,
             "newton_iterations": int(it.newtonStepsCount),
             "jacobians": int(it.newtonJacobiCount),
+            "per_step_jacobian_steps": self._per_step_jacobian_steps,
         }
 
     # ------------------------------------------------------------------ analysis
@@ -766,7 +853,13 @@ class FemPlant:
         key = (hub, with_gravity)
         if key not in self._frequency_cache:
             if not with_gravity:
-                sys_ = build_system(self.rig, self.node_x, hub=hub, coulomb_friction=False)
+                sys_ = build_system(
+                    self.rig,
+                    self.node_x,
+                    hub=hub,
+                    coulomb_friction=False,
+                    reduced_integration=self.reduced_integration,
+                )
                 eig, _ = sys_.mbs.ComputeODE2Eigenvalues()
                 omega = np.sort(np.sqrt(np.abs(np.asarray(eig))))
                 if hub == "free":
@@ -795,6 +888,7 @@ class FemPlant:
             bending_damping=self.bending_damping,
             hub_angle=self._initial_angle(),
             coulomb_friction=False,
+            reduced_integration=self.reduced_integration,
         )
         mbs = sys_.mbs
         for config in (exu.ConfigurationType.Initial, exu.ConfigurationType.Current):
@@ -835,6 +929,7 @@ class FemPlant:
             outputs=outputs,
             equilibrium=equilibrium,
             hub_angle=self._initial_angle(),
+            reduced_integration=self.reduced_integration,
         )
 
     # ------------------------------------------------------------------ helpers

@@ -7,10 +7,13 @@ drives the result. One builder serves the time-stepping plant and the helper sys
 
 from __future__ import annotations
 
+# First: it chooses Exudyn's compiled module before anything imports exudyn.
+from fem_plant.exudyn_module import exu
+
+# isort: split
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import exudyn as exu
 import numpy as np
 from exudyn.itemInterface import (
     LoadForceVector,
@@ -303,6 +306,7 @@ def build_system(
     gravity: bool = True,
     coulomb_friction: bool = True,
     stick_stiffness: float | None = None,
+    reduced_integration: bool = False,
 ) -> BeamSystem:
     """Build and assemble the rig's Exudyn model.
 
@@ -332,6 +336,11 @@ def build_system(
     stick_stiffness : float, optional
         The friction model's bristle stiffness, N m/rad (default
         :func:`default_stick_stiffness`).
+    reduced_integration : bool
+        Cable2D ``useReducedOrderIntegration = 1``: Gauss order 7 instead of 9 for the
+        virtual work of the axial force, order 3 instead of 5 for the bending moment's.
+        Exact for the linearized beam (its curvature is linear in each element); it changes
+        only the geometrically nonlinear terms (docs/fem_plant.md, "Solver settings").
 
     Returns
     -------
@@ -411,6 +420,7 @@ def build_system(
                 axialStiffness=float(props["axial_stiffness"][e]),
                 bendingDamping=float(props["bending_damping"][e]),
                 nodeNumbers=[nodes[e], nodes[e + 1]],
+                useReducedOrderIntegration=int(bool(reduced_integration)),
             )
         )
         for e, le in enumerate(lengths)
@@ -536,6 +546,7 @@ def simulation_settings(
     modified_newton: bool,
     spectral_radius: float,
     max_iterations: int,
+    reuse_pattern: bool = False,
 ) -> exu.SimulationSettings:
     """Exudyn settings for the plant: generalized-alpha, fixed step, nothing written to disk.
 
@@ -559,6 +570,10 @@ def simulation_settings(
         of the unresolved axial and high bending modes).
     max_iterations : int
         Newton iterations per step before failure.
+    reuse_pattern : bool
+        Let Eigen's sparse LU reuse its analysed sparsity pattern between factorizations
+        (``linearSolver.reuseAnalyzedPattern``): the plant's pattern never changes, and the
+        analysis was a third of each factorization (docs/fem_plant.md, "Solver settings").
     """
     ss = exu.SimulationSettings()
     ss.solution.file.write = False
@@ -579,4 +594,5 @@ def simulation_settings(
     ti.newton.useModifiedNewton = modified_newton
     ti.newton.maxIterations = max_iterations
     ss.linearSolver.solverType = LINEAR_SOLVER
+    ss.linearSolver.reuseAnalyzedPattern = bool(reuse_pattern)
     return ss
