@@ -31,27 +31,34 @@ from fem_plant.system import (
 from fem_plant.tolerances import newton_absolute_tolerance as _rig_absolute_tolerance
 
 __all__ = [
+    "DEFAULT_JACOBIAN_UPDATE_ANGLE",
+    "DEFAULT_JUMP_SCALE",
+    "DEFAULT_JUMP_SPLIT",
     "DEFAULT_JUMP_SUBSTEPS",
     "DEFAULT_NEWTON_TOLERANCE",
     "DEFAULT_N_ELEMENTS",
+    "DEFAULT_REDUCED_INTEGRATION",
+    "DEFAULT_REUSE_PATTERN",
     "DEFAULT_STEP_SIZE",
     "MAX_STEP_GROWTH",
     "MIN_STEP_FLOOR",
     "MIN_STEP_RATIO",
+    "PER_STEP_TOLERANCE_FACTOR",
     "STEP_GROWTH_WINDOW",
+    "STEP_JUMP_SUBSTEPS",
     "FemPlant",
     "PlantError",
 ]
 
 #: Default mesh: 16 elements puts the first four clamped frequencies within 0.02 % of (15)
 #: for the paper's rig (docs/fem_plant.md, convergence table).
-DEFAULT_N_ELEMENTS = 16
+DEFAULT_N_ELEMENTS = 12
 #: Default integrator step, s: 5 steps per 0.01 s sample (docs/fem_plant.md, step study).
 DEFAULT_STEP_SIZE = 2e-3
 #: Default Newton relative residual tolerance (docs/fem_plant.md, Newton study).
 DEFAULT_NEWTON_TOLERANCE = 1e-5
 #: Default split of the first integrator step after an input change (step-size study).
-DEFAULT_JUMP_SUBSTEPS = 8
+DEFAULT_JUMP_SUBSTEPS = 16
 #: The shortest integrator step, as a fraction of ``step_size``. Exudyn's generalized-alpha
 #: (Arnold-Bruls, index-3 constraints) iterates on positions and updates the accelerations
 #: by ``(1 - alpha_m) / ((1 - alpha_f) beta h^2)`` times each position increment, so the
@@ -79,18 +86,28 @@ MIN_STEP_FLOOR = 1e-8
 MAX_STEP_GROWTH = 8.0
 #: ... the number of steps over which the shortest one bounds the next (see above).
 STEP_GROWTH_WINDOW = 12
+#: After an input jump, shorten only the first integrator step ("first"), or take the whole
+#: first step_size in equal pieces ("step": the plant before issue 24, and the default for
+#: a rig with hub Coulomb friction, whose stick-slip bristle needs it).
+DEFAULT_JUMP_SPLIT = "first"
+#: ``jump_substeps`` of the "step" split (the plant's default before issue 24).
+STEP_JUMP_SUBSTEPS = 8
 #: The input jump, [v_m, v_p] in V, that gets the full ``jump_substeps`` split; a smaller
 #: jump gets proportionally fewer pieces (None: every jump the full split).
-DEFAULT_JUMP_SCALE: tuple[float, float] | None = None
+DEFAULT_JUMP_SCALE: tuple[float, float] | None = (0.1, 0.4)
 #: Hub rotation per integrator step, rad, above which a ``SolveSteps`` call computes a
 #: Jacobian at every step (None: never; Exudyn's modified Newton decides alone).
-DEFAULT_JACOBIAN_UPDATE_ANGLE: float | None = None
+DEFAULT_JACOBIAN_UPDATE_ANGLE: float | None = 2.5e-3
+#: With a Jacobian at every step, Newton's relative tolerance is ``newton_tolerance`` times
+#: this (a fresh Jacobian stops after about one iteration, with a larger Newton error).
+PER_STEP_TOLERANCE_FACTOR = 0.1
 #: Reuse the sparse LU's analysed pattern between factorizations.
-DEFAULT_REUSE_PATTERN = False
+DEFAULT_REUSE_PATTERN = True
 #: Cable2D reduced Gauss integration (useReducedOrderIntegration = 1).
-DEFAULT_REDUCED_INTEGRATION = False
+DEFAULT_REDUCED_INTEGRATION = True
 
 _DRIVES = ("motor", "prescribed")
+_JUMP_SPLITS = ("first", "step")
 _HUB_BC = ("clamped", "free")
 _RATE_EPS = 1e-6  # s, central-difference step for a prescribed angle without a rate
 #: I5: an eigenvalue below minus this (rad^2/s^2) marks an unstable equilibrium. The free
@@ -159,15 +176,17 @@ class FemPlant:
     ----------
     rig : RigSpec
         Every physical parameter comes from here.
-    n_elements : int, default 16
+    n_elements : int, default 12
         Number of cable elements; at least one per segment between film ends (4 for the
         paper's rig). Nodes sit at every film end; the mesh is otherwise as uniform as
-        possible (:func:`fem_plant.mesh.beam_mesh`).
+        possible (:func:`fem_plant.mesh.beam_mesh`). 12 keeps the first four clamped
+        frequencies within 0.07 % of (15) and the time responses within the accuracy
+        contract (docs/fem_plant.md, "Accuracy contract"); it was 16 before issue 24.
     step_size : float, default 2e-3
         Largest integrator step h, s. A ``step(u, dt)`` takes ``ceil(dt / h)`` equal steps
-        (after the split of ``jump_substeps``); no step is shorter than ``min_step``, and
-        none longer than ``MAX_STEP_GROWTH`` times the shortest of the
-        ``STEP_GROWTH_WINDOW`` steps before it (after a short call the steps grow in stages).
+        (after the post-jump split, ``jump_split``); no step is shorter than ``min_step``,
+        and none longer than ``MAX_STEP_GROWTH`` times the shortest of the
+        ``STEP_GROWTH_WINDOW`` steps before it (after a short step the steps grow in stages).
     drive : {"motor", "prescribed"}, default "motor"
         ``"motor"``: the hub turns under the motor torque and friction. ``"prescribed"``:
         the hub angle is imposed (kinematic drive for validation); ``v_m`` is then ignored
@@ -193,15 +212,46 @@ class FemPlant:
         Generalized-alpha spectral radius at infinite frequency, in [0, 1].
     max_newton_iterations : int, default 25
         Newton iterations per integrator step before :class:`PlantError`.
-    jump_substeps : int, default 8
-        When the input changes, the first ``step_size`` of integration after the change is
-        taken in steps of ``step_size / jump_substeps`` (continued into the next ``step``
-        calls if the call is shorter). Generalized-alpha carries the (algorithmic)
-        acceleration across a zero-order-hold jump, a first-order error proportional to
-        the steps that follow the jump; shorter steps there divide the error by about this
-        factor at the cost of ``jump_substeps - 1`` extra steps per input change (none for
-        a held input). 1 disables it; at most ``step_size / (2 min_step)`` (5000 at the
-        default step) (docs/fem_plant.md, step-size study).
+    jump_substeps : int, optional
+        How finely the integration after an input change is split (``jump_split``);
+        default 16 for the "first" split and 8 (``STEP_JUMP_SUBSTEPS``) for the "step"
+        split. Generalized-alpha carries the (algorithmic) acceleration across a
+        zero-order-hold jump: the error is first order in the step that follows the jump
+        and proportional to the jump, as if the input had changed about half that step
+        late (docs/fem_plant.md, "Step size and the zero-order-hold jumps"). 1 disables the
+        split; at most ``step_size / (2 min_step)`` (5000 at the default step).
+    jump_split : {"first", "step"}, optional
+        ``"first"``: only the first integrator step after a change is shortened, to
+        ``step_size / k`` (k = ``jump_substeps`` for a full jump, below); the steps after it
+        grow back under the ``MAX_STEP_GROWTH`` rule. ``"step"``: the first ``step_size`` of
+        integration after a change is taken in k equal pieces (continued into the next
+        calls if the call is shorter), the plant's rule before issue 24. Default: "first",
+        or "step" for a rig with hub Coulomb friction (the stick-slip bristle's 0.27 ms
+        velocity transient must be resolved after a torque jump, or a hub held at 95 % of
+        the breakaway torque slips by two creep bounds, measured).
+    jump_scale : pair of float or None, default (0.1, 0.4)
+        The input jump [v_m, v_p], V, that gets the whole ``jump_substeps``: a jump of
+        ``d`` gets ``k = ceil(jump_substeps * max(|d_m| / s_m, |d_p| / s_p))`` pieces,
+        at least 1 (no split) and at most ``jump_substeps``. 0.2 % of each amplifier's
+        range: jumps below it are the QP's round-off and the MPC's smallest moves
+        (docs/fem_plant.md, "Split by the jump's size"). None splits every change fully.
+    jacobian_update_angle : float or None, default 2.5e-3
+        Hub rotation per integrator step, rad, above which a ``SolveSteps`` call computes a
+        Jacobian at every step (Exudyn's ``modifiedNewtonJacUpdatePerStep``, with the
+        relative tolerance times ``PER_STEP_TOLERANCE_FACTOR``); below it Exudyn's
+        modified Newton reuses Jacobians. The rule is decided per call from the hub rate
+        at its start times the call's step. The Jacobian is in absolute coordinates and
+        goes stale as the hub turns: above about 1.25 rad/s at h = 2 ms modified Newton
+        spends four iterations on the old one before taking a new one anyway. 0 takes a
+        Jacobian every step everywhere (slower in the MPC loop); None never.
+    reuse_pattern : bool, default True
+        Let the sparse LU reuse its analysed sparsity pattern (``reuseAnalyzedPattern``):
+        the same results, a third of each factorization saved.
+    reduced_integration : bool, default True
+        Cable2D reduced Gauss integration (``useReducedOrderIntegration = 1``): exact for
+        the linearized beam, so frequencies, static gains and linearization are unchanged;
+        the geometrically nonlinear terms change within the accuracy contract
+        (docs/fem_plant.md, "Solver settings").
     stick_stiffness : float, optional
         Only with hub Coulomb friction: the stick-slip model's bristle stiffness, N m/rad
         (default :func:`fem_plant.system.default_stick_stiffness`, the rig's rigid inertia
@@ -263,8 +313,9 @@ class FemPlant:
         modified_newton: bool = True,
         spectral_radius: float = 0.9,
         max_newton_iterations: int = 25,
-        jump_substeps: int = DEFAULT_JUMP_SUBSTEPS,
+        jump_substeps: int | None = None,
         stick_stiffness: float | None = None,
+        jump_split: str | None = None,
         jump_scale: Sequence[float] | None = DEFAULT_JUMP_SCALE,
         jacobian_update_angle: float | None = DEFAULT_JACOBIAN_UPDATE_ANGLE,
         reuse_pattern: bool = DEFAULT_REUSE_PATTERN,
@@ -317,6 +368,15 @@ class FemPlant:
         self.spectral_radius = float(spectral_radius)
         self.max_newton_iterations = int(max_newton_iterations)
         self.min_step = max(MIN_STEP_RATIO * self.step_size, MIN_STEP_FLOOR)
+        if jump_split is None:  # the rig's: the stick-slip bristle needs the resolved zone
+            jump_split = "step" if rig.hub.has_coulomb_friction else DEFAULT_JUMP_SPLIT
+        if jump_split not in _JUMP_SPLITS:
+            raise InputError(
+                f"jump_split must be one of {_JUMP_SPLITS} or None, got {jump_split!r}"
+            )
+        self.jump_split = jump_split
+        if jump_substeps is None:
+            jump_substeps = DEFAULT_JUMP_SUBSTEPS if jump_split == "first" else STEP_JUMP_SUBSTEPS
         max_split = max(1, math.floor(0.5 * self.step_size / self.min_step))
         if (
             isinstance(jump_substeps, bool)
@@ -558,7 +618,8 @@ class FemPlant:
                 if self._split_left > 0.0:  # a zone still running keeps its finer pieces
                     pieces = max(pieces, self._zone_pieces)
                 self._zone_pieces = pieces
-                self._split_left = self.step_size if pieces > 1 else 0.0
+                zone = self.step_size if self.jump_split == "step" else self.step_size / pieces
+                self._split_left = zone if pieces > 1 else 0.0
         self._loads = (v_m, v_p)
 
         t_end = self.time + dt
@@ -673,9 +734,14 @@ class FemPlant:
         # modified Newton wastes iterations on the old one before it takes a new one anyway,
         # so take one at every step; below it, reuse works (docs/fem_plant.md, "Jacobian").
         per_step = abs(float(self._v[self._sys.hub_index + 2])) * h > self.jacobian_update_angle
-        newton = self._settings.timeIntegration.newton
+        newton = self._solver.newton  # the solver's own copy (InitializeSolver made it)
         if newton.modifiedNewtonJacUpdatePerStep != per_step:
             newton.modifiedNewtonJacUpdatePerStep = per_step
+            # A fresh Jacobian converges in about one iteration, so the relative criterion
+            # that modified Newton meets after four leaves a larger Newton error: tighten it.
+            newton.relativeTolerance = self.newton_tolerance * (
+                PER_STEP_TOLERANCE_FACTOR if per_step else 1.0
+            )
         if per_step:
             self._per_step_jacobian_steps += n_steps
         it.startTime = t_start

@@ -35,7 +35,7 @@ def closed_form_clamped(rig, n: int = 4) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def plant(paper_rig) -> FemPlant:
-    """The default plant of the paper's rig (16 elements, motor drive)."""
+    """The default plant of the paper's rig (12 elements, motor drive)."""
     return FemPlant(paper_rig)
 
 
@@ -316,7 +316,7 @@ def test_implements_the_plant_protocol(plant, paper_rig):
     assert plant.signals["v_m"] == 5.0 and plant.signals["v_p"] == 50.0
     assert plant.time == pytest.approx(0.01)
     shape = plant.beam_shape()
-    assert shape.shape == (16 * 8 + 1, 2)
+    assert shape.shape == (plant.n_elements * 8 + 1, 2)
     np.testing.assert_allclose(shape[0], [0.0, 0.0], atol=1e-12)  # root on the hub axis
     np.testing.assert_allclose(shape[-1], plant.node_positions()[-1])
     # tip_deflection is the tip's coordinate normal to the hub frame's x axis.
@@ -328,17 +328,30 @@ def test_implements_the_plant_protocol(plant, paper_rig):
 
 def test_stepping_reproduces_one_long_step(plant, paper_rig):
     # The step loop only advances Exudyn: ten 10 ms calls with a held input take the same
-    # integrator steps as one 100 ms call. They agree to the Newton tolerance (modified
-    # Newton may refresh its Jacobian at a call boundary; measured 2.4e-8 relative).
-    plant.reset()
-    for _ in range(10):
-        plant.step([20.0, 100.0], 0.01)
-    stepped = dict(plant.signals)
-    plant.reset()
-    plant.step([20.0, 100.0], 0.1)
-    for key in ("theta", "theta_rate", "tip_deflection", "v_oc"):
-        assert plant.signals[key] == pytest.approx(stepped[key], rel=1e-6, abs=1e-12)
-    assert plant.time == pytest.approx(0.1)
+    # integrator steps as one 100 ms call. With the same steps and Newton settings in every
+    # call they agree to the Newton tolerance (modified Newton may refresh its Jacobian at
+    # a call boundary; measured 2.4e-8 relative). That holds for the step split (8 pieces
+    # of 0.25 ms, then 2 ms steps in either chopping) with the Jacobian rule off (it is
+    # decided per SolveSteps call, and the one long call starts at rest).
+    same_steps = FemPlant(
+        paper_rig, jump_split="step", jump_substeps=8, jump_scale=None, jacobian_update_angle=None
+    )
+    # The defaults: after the first-step split the steps grow back in stages that each
+    # call divides into its own equal steps, and past 1.25 rad/s the chopped calls take a
+    # Jacobian every step: two step sequences of one model, which differ by the
+    # discretization error of those stages (measured 3.7e-6 relative; the accuracy
+    # contract is 1.2e-3 of each signal's maximum).
+    for p, rel in ((same_steps, 1e-6), (plant, 1e-4)):
+        p.reset()
+        for _ in range(10):
+            p.step([20.0, 100.0], 0.01)
+        stepped = dict(p.signals)
+        p.reset()
+        p.step([20.0, 100.0], 0.1)
+        for key in ("theta", "theta_rate", "tip_deflection", "v_oc"):
+            assert p.signals[key] == pytest.approx(stepped[key], rel=rel, abs=1e-12), key
+        assert p.time == pytest.approx(0.1)
+    assert plant.solver_statistics()["per_step_jacobian_steps"] == 0  # the long call
 
 
 def test_inputs_beyond_the_amplifier_limits_are_clipped(plant, paper_rig):
@@ -560,19 +573,33 @@ def test_a_step_of_min_step_keeps_the_trajectory_accurate(paper_rig, u_short, u_
         assert np.all(err < 3e-2), err
 
 
-def test_the_post_jump_split_does_not_depend_on_how_the_caller_chops_time(paper_rig):
-    # After an input change the next step_size (2 ms) of integration is taken in
-    # jump_substeps pieces (0.25 ms), carried across calls: with 1 ms calls (a harness with
-    # substeps = 10) the first two calls take 4 pieces each, then one 1 ms step per call
-    # (16 steps a sample); one 10 ms call takes 8 pieces and four 2 ms steps (12). Before,
-    # each call split its own first step only. Reference: h = 1.25e-4 s, jump split in 16,
+_LEGACY_SPLIT = {"jump_split": "step", "jump_substeps": 8, "jump_scale": None}
+
+
+@pytest.mark.parametrize(
+    ("split", "steps_10ms", "steps_1ms"),
+    [
+        # "step": 10 ms calls take 8 pieces and four 2 ms steps (12) a sample; 1 ms calls
+        # take 4 pieces in each of the first two calls, then one 1 ms step a call (16).
+        (_LEGACY_SPLIT, 3 * (8 + 4) + 5, 3 * (4 + 4 + 8) + 10),
+        # "first" (the default): one 0.125 ms step, then steps of at most 8 times it (1 ms)
+        # for the next twelve steps (MAX_STEP_GROWTH): 1 + 10 a sample in either chopping.
+        ({}, 3 * (1 + 10) + 10, 3 * (2 + 9) + 10),
+    ],
+    ids=["step split", "first-step split"],
+)
+def test_the_post_jump_split_does_not_depend_on_how_the_caller_chops_time(
+    paper_rig, split, steps_10ms, steps_1ms
+):
+    # After an input change the split integration is carried across calls (before, each
+    # call split its own first step only). Reference: h = 1.25e-4 s, jump split in 16,
     # full Newton at 1e-8. Inputs jumping hard at every sample: both runs stay within 1 %
-    # of each signal's maximum (measured 0.67 % and 0.71 %, the documented accuracy of the
-    # default for random jumps at the limits, docs/fem_plant.md).
+    # of each signal's maximum (measured 0.67 % and 0.71 % with the step split, the
+    # documented accuracy for random jumps at the limits, docs/fem_plant.md).
     ref = FemPlant(
         paper_rig, step_size=1.25e-4, jump_substeps=16, modified_newton=False, newton_tolerance=1e-8
     )
-    a, b = FemPlant(paper_rig), FemPlant(paper_rig)
+    a, b = FemPlant(paper_rig, **split), FemPlant(paper_rig, **split)
     keys = ("theta", "tip_deflection", "v_oc")
     rows = {"ref": [], "a": [], "b": []}
     for u in ([40.0, 200.0], [-20.0, -150.0], [10.0, 0.0], [10.0, 0.0]):
@@ -586,8 +613,8 @@ def test_the_post_jump_split_does_not_depend_on_how_the_caller_chops_time(paper_
     for name in ("a", "b"):
         err = np.max(np.abs(np.array(rows[name]) - r), axis=0) / np.max(np.abs(r), axis=0)
         assert np.all(err < 1e-2), (name, err)
-    assert a.solver_statistics()["steps"] == 3 * (8 + 4) + 5
-    assert b.solver_statistics()["steps"] == 3 * (4 + 4 + 8) + 10
+    assert a.solver_statistics()["steps"] == steps_10ms
+    assert b.solver_statistics()["steps"] == steps_1ms
 
 
 # ---------------------------------------------------------------------------------------
@@ -671,7 +698,10 @@ def test_default_absolute_tolerance_scales_with_the_rig(paper_rig):
 
     fine = FemPlant(paper_rig, n_elements=64)
     assert fine.newton_absolute_tolerance == newton_absolute_tolerance(paper_rig, fine.node_x)
-    assert FemPlant(paper_rig).newton_absolute_tolerance == pytest.approx(3.2e-7, rel=0.01)
+    assert FemPlant(paper_rig, n_elements=16).newton_absolute_tolerance == pytest.approx(
+        3.2e-7, rel=0.01
+    )
+    assert FemPlant(paper_rig).newton_absolute_tolerance == pytest.approx(2.28e-7, rel=0.01)
     fine.step([0.0, 1.0], 0.01)
     assert fine.signals["v_oc"] != 0.0
     old = FemPlant(paper_rig, n_elements=64, newton_absolute_tolerance=1e-7)
