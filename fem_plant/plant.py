@@ -52,7 +52,7 @@ __all__ = [
 
 #: Default mesh: 16 elements puts the first four clamped frequencies within 0.02 % of (15)
 #: for the paper's rig (docs/fem_plant.md, convergence table).
-DEFAULT_N_ELEMENTS = 12
+DEFAULT_N_ELEMENTS = 16
 #: Default integrator step, s: 5 steps per 0.01 s sample (docs/fem_plant.md, step study).
 DEFAULT_STEP_SIZE = 2e-3
 #: Default Newton relative residual tolerance (docs/fem_plant.md, Newton study).
