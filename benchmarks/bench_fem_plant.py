@@ -1,32 +1,40 @@
 """Benchmark of the FEM truth plant: stepping cost, real-time factor, accuracy.
 
-Run ``python benchmarks/bench_fem_plant.py`` (add ``--study`` for the step-size and
-Newton-tolerance studies behind the defaults, ``--long-beam`` for the accuracy of an 8 m
-beam meshed with 32 elements at the defaults, ``--imperfections-only`` for just the
-real-time factors of the rig's imperfections; see docs/fem_plant.md). It prints its
-figures; it is not a test.
+Run ``python benchmarks/bench_fem_plant.py``. It prints its figures; it is not a test.
 
-Main figures: 5 s of the paper's 40 V motor step (Fig. 4) with dt = 0.01 s ``step`` calls
-at 8, 16 (default) and 32 elements: wall time, real-time factor, microseconds per ``step``
-call; and the same 5 s as one uninterrupted Exudyn solve (``step(u, 5.0)``: same model,
-same settings, one ``SolveSteps`` call), the floor the stepping interface is measured
-against. Targets on the 2-core machine: stepping <= 1.1 x uninterrupted, default mesh >= 10 x
-faster than real time. Then the default's accuracy against a fine-step reference.
+Main figures (issue 24): 5 s of the paper's 40 V motor step (Fig. 4) and 5 s of the
+paper's MPC loop on the FEM (the 57 degree move, default tuning; only the plant's ``step``
+calls are timed), for "today's default" (the plant before issue 24, built with its
+settings spelled out, :data:`LEGACY`, on Exudyn's regular module) and then each change of
+issue 24 added in turn, ending with the shipped defaults on Exudyn's fast module. Each
+Exudyn module runs in its own worker process (one module per process, see
+:mod:`fem_plant.exudyn_module`); the workers take turns, one run at a time, best of
+``--repeats``, so every ratio is measured in the same run. Targets: the 40 V step at least
+25 x real time and at most 0.6 of today's default's time; the MPC loop at least 22 x real
+time and at most 0.9 of today's time.
 
-Then the real-time factor at 16 elements with the real rig's imperfections on
-(docs/modeling.md I3-I6): each alone at its typical value (``TYPICAL_AMPLIFIER_DYNAMICS``,
-``TYPICAL_HUB_FRICTION``, ``STANDARD_GRAVITY`` in a vertical plane, the films' mass and
-stiffness) and all together, on
-the 40 V step and on the paper's closed loop (the MPC's 57 degree move; only the plant's
-``step`` calls are timed). Target: all on, at least 8 x faster than real time.
+Then the accuracy contract: max error / max |reference| of theta, tip deflection and v_oc,
+for the 40 V step and for the MPC's own command sequence (recorded in the loop on the
+shipped plant) replayed open loop, against a fine converged reference (32 elements,
+h = 1.25e-4 s, the first step_size after every jump in 16 pieces, full Newton at 1e-8, full
+Gauss integration). Contract: tip and v_oc within 0.12 %, theta within 0.01 %.
+
+Options: ``--study`` (the post-jump split and step-size study behind the defaults, the
+reduced integration's model change, the Jacobian rule's threshold, then the older step-size
+and Newton-tolerance studies), ``--meshes`` (8, 16, 32 elements: stepping vs one
+uninterrupted solve), ``--long-beam`` (an 8 m beam at 32 elements), ``--imperfections``
+and ``--imperfections-only`` (real-time factors with the rig's imperfections I3-I6 on,
+target 8 x); see docs/fem_plant.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing as mp
 import os
 import time
+from typing import Any
 
 import numpy as np
 
@@ -84,22 +92,6 @@ def main_figures(rig: RigSpec, repeats: int) -> None:
             f"{n:>8} {plant.step_size:>7.1e} {t_step:>12.3f} {DURATION / t_step:>9.1f} "
             f"{1e6 * t_step / n_steps:>8.0f} {t_one:>13.3f} {t_step / t_one:>6.3f}"
         )
-
-
-def accuracy(rig: RigSpec) -> None:
-    n_steps = round(DURATION / DT)
-    inputs = np.tile([V_M, 0.0], (n_steps, 1))
-    print("\nAccuracy of the default plant against a fine-step reference (same mesh)")
-    print("reference: h = 1.25e-4 s, full Newton, relative tolerance 1e-8")
-    _, ref = _stepped(
-        FemPlant(rig, step_size=1.25e-4, modified_newton=False, newton_tolerance=1e-8), inputs
-    )
-    _, out = _stepped(FemPlant(rig), inputs)
-    e = _errors(out, ref)
-    print(
-        "max error / max |reference|: "
-        + ", ".join(f"{name} {100 * v:.3f} %" for name, v in zip(OUTPUTS, e, strict=True))
-    )
 
 
 def step_study(rig: RigSpec) -> None:
@@ -265,15 +257,18 @@ class _TimedPlant:
         self._plant = plant
         self.seconds = 0.0
         self.cpu_seconds = 0.0
+        self.inputs: list[np.ndarray] = []
 
     def __getattr__(self, name: str):
         return getattr(self._plant, name)
 
     def reset(self) -> None:
         self.seconds = self.cpu_seconds = 0.0
+        self.inputs = []
         self._plant.reset()
 
     def step(self, u: np.ndarray, dt: float) -> np.ndarray:
+        self.inputs.append(np.array(u, dtype=float))
         t0, c0 = time.perf_counter(), time.process_time()
         y = self._plant.step(u, dt)
         self.seconds += time.perf_counter() - t0
@@ -290,16 +285,28 @@ def _open_loop_seconds(plant: FemPlant, inputs: np.ndarray) -> tuple[float, floa
     return timed.seconds, timed.cpu_seconds
 
 
-def _closed_loop_seconds(plant: FemPlant) -> tuple[float, float]:
-    """Wall and CPU plant time of the paper's MPC positioning run (5 s) on ``plant``, s."""
-    from studies import simulate
+def _paper_mpc() -> tuple[Any, Any]:
+    """The paper's MPC (default tuning, designed on the paper's rig) and its setup."""
     from studies.paper import PaperSetup, make_paper_controllers
 
     setup = PaperSetup(rig=RigSpec.paper())  # the controller is the paper's, as designed
+    return make_paper_controllers(setup)["mpc"], setup
+
+
+def _closed_loop_run(plant: FemPlant, mpc: Any, setup: Any) -> tuple[float, float, np.ndarray]:
+    """The paper's MPC positioning run (5 s) on ``plant``: wall and CPU plant time (s) and
+    the commands the plant was given, shape (500, 2), V."""
+    from studies import simulate
+
     timed = _TimedPlant(plant)
-    mpc = make_paper_controllers(setup)["mpc"]
     simulate(timed, mpc, setup.reference, DURATION, setup.Ts, preview=setup.p)
-    return timed.seconds, timed.cpu_seconds
+    return timed.seconds, timed.cpu_seconds, np.array(timed.inputs)
+
+
+def _closed_loop_seconds(plant: FemPlant) -> tuple[float, float]:
+    """Wall and CPU plant time of the paper's MPC positioning run (5 s) on ``plant``, s."""
+    mpc, setup = _paper_mpc()
+    return _closed_loop_run(plant, mpc, setup)[:2]
 
 
 def imperfection_figures(rig: RigSpec, repeats: int) -> None:
@@ -337,11 +344,276 @@ def imperfection_figures(rig: RigSpec, repeats: int) -> None:
     print(f"all on: {worst:.1f} x real time, wall (target >= {IMPERFECT_TARGET:g}): {verdict}")
 
 
+# ---------------------------------------------------------------------------------------
+# Issue 24: today's default against the shipped one, change by change, in one run
+# ---------------------------------------------------------------------------------------
+#: The plant before issue 24 ("today's default" of the issue), every setting spelled out,
+#: run on Exudyn's regular module.
+LEGACY: dict[str, Any] = {
+    "n_elements": 16,
+    "step_size": 2e-3,
+    "jump_split": "step",
+    "jump_substeps": 8,
+    "jump_scale": None,
+    "jacobian_update_angle": None,
+    "reuse_pattern": False,
+    "reduced_integration": False,
+}
+#: Issue 24's changes, each added to those above it: label, plant keywords over LEGACY
+#: (None: the shipped defaults, no keyword at all), Exudyn module.
+CHANGES: tuple[tuple[str, dict[str, Any] | None, str], ...] = (
+    ("today's default", {}, "regular"),
+    ("+ reuseAnalyzedPattern", {"reuse_pattern": True}, "regular"),
+    ("+ Jacobian rule", {"reuse_pattern": True, "jacobian_update_angle": 2.5e-3}, "regular"),
+    (
+        "+ reduced integration",
+        {"reuse_pattern": True, "jacobian_update_angle": 2.5e-3, "reduced_integration": True},
+        "regular",
+    ),
+    ("+ split/step (= defaults)", None, "regular"),
+    ("+ exudynCPPfast (shipped)", None, "fast"),
+)
+STEP_TARGET = (25.0, 0.6)  # 40 V step: real-time factor at least, time ratio at most
+LOOP_TARGET = (22.0, 0.9)  # MPC loop: the same
+#: Accuracy contract, max error / max |reference| (docs/fem_plant.md).
+CONTRACT = {"theta": 1e-4, "tip_deflection": 1.2e-3, "v_oc": 1.2e-3}
+#: The fine converged reference of the contract.
+REFERENCE: dict[str, Any] = {
+    "n_elements": 32,
+    "step_size": 1.25e-4,
+    "jump_split": "step",
+    "jump_substeps": 16,
+    "jump_scale": None,
+    "modified_newton": False,
+    "newton_tolerance": 1e-8,
+    "reduced_integration": False,
+}
+
+
+def _plant_keywords(changes: dict[str, Any] | None) -> dict[str, Any]:
+    return {} if changes is None else {**LEGACY, **changes}
+
+
+def _worker(conn: Any) -> None:
+    """Time plants on request, in a process whose Exudyn module the parent chose.
+
+    Receives ``(kind, label, keywords)`` with kind "step" (5 s of the 40 V step) or "loop"
+    (the paper's MPC, 5 s); answers ``(wall s, cpu s, solver statistics, module,
+    commands or None)``; None ends it.
+    """
+    rig = RigSpec.paper()
+    inputs = np.tile([V_M, 0.0], (round(DURATION / DT), 1))
+    plants: dict[str, FemPlant] = {}
+    mpc = None
+    while (task := conn.recv()) is not None:
+        kind, label, keywords = task
+        if label not in plants:
+            plants[label] = FemPlant(rig, **keywords)
+        plant = plants[label]
+        commands = None
+        if kind == "step":
+            wall, cpu = _open_loop_seconds(plant, inputs)
+        else:
+            if mpc is None:
+                mpc, setup = _paper_mpc()
+            wall, cpu, commands = _closed_loop_run(plant, mpc, setup)
+        conn.send((wall, cpu, plant.solver_statistics(), plant.exudyn_module, commands))
+
+
+def _start_workers() -> dict[str, tuple[Any, Any]]:
+    """One spawned worker per Exudyn module (the switch is read at its first import)."""
+    from fem_plant.exudyn_module import FAST_ENVIRONMENT_VARIABLE
+
+    ctx = mp.get_context("spawn")
+    workers = {}
+    before = os.environ.get(FAST_ENVIRONMENT_VARIABLE)
+    try:
+        for module, flag in (("regular", "0"), ("fast", "1")):
+            os.environ[FAST_ENVIRONMENT_VARIABLE] = flag  # the child inherits it at spawn
+            parent, child = ctx.Pipe()
+            process = ctx.Process(target=_worker, args=(child,), daemon=True)
+            process.start()
+            workers[module] = (parent, process)
+    finally:
+        if before is None:
+            os.environ.pop(FAST_ENVIRONMENT_VARIABLE, None)
+        else:
+            os.environ[FAST_ENVIRONMENT_VARIABLE] = before
+    return workers
+
+
+def issue24_figures(repeats: int) -> np.ndarray:
+    """Time every row of :data:`CHANGES` on both runs; returns the shipped loop's commands."""
+    load = os.getloadavg()
+    print(
+        f"Issue 24: 5 s of the {V_M:g} V motor step and 5 s of the paper's MPC loop (plant "
+        f"time only), 16 elements unless the row says; best of {repeats}, the rows taking "
+        f"turns run by run (load {load[0]:.2f} {load[1]:.2f} {load[2]:.2f})"
+    )
+    workers = _start_workers()
+    best: dict[tuple[str, str], tuple[float, float, dict, str]] = {}
+    commands = None
+    try:
+        for _ in range(repeats):
+            for label, changes, module in CHANGES:
+                conn = workers[module][0]
+                for kind in ("step", "loop"):
+                    conn.send((kind, label, _plant_keywords(changes)))
+                    wall, cpu, stats, name, cmds = conn.recv()
+                    if (label, kind) not in best or wall < best[(label, kind)][0]:
+                        best[(label, kind)] = (wall, cpu, stats, name)
+                    if cmds is not None and label == CHANGES[-1][0]:
+                        commands = cmds
+    finally:
+        for conn, process in workers.values():
+            conn.send(None)
+            process.join(timeout=10)
+    load = os.getloadavg()
+    print(
+        f"{'configuration':<28} {'module':<14} | {'40 V step':>8} {'RT':>5} {'ratio':>6} "
+        f"{'steps':>5} {'it/st':>5} {'jac/st':>6} | {'MPC loop':>8} {'RT':>5} {'ratio':>6} "
+        f"{'steps':>5} {'it/st':>5} {'jac/st':>6}"
+    )
+    today = CHANGES[0][0]
+    for label, _, _ in CHANGES:
+        cells = []
+        for kind in ("step", "loop"):
+            wall, cpu, stats, name = best[(label, kind)]
+            cells.append(
+                f"{wall:>7.3f}s {DURATION / wall:>5.1f} {wall / best[(today, kind)][0]:>6.3f} "
+                f"{stats['steps']:>5} {stats['newton_iterations'] / stats['steps']:>5.2f} "
+                f"{stats['jacobians'] / stats['steps']:>6.2f}"
+            )
+        print(f"{label:<28} {name:<14} | {cells[0]} | {cells[1]}")
+    print(f"(load at the end {load[0]:.2f} {load[1]:.2f} {load[2]:.2f})")
+    shipped = CHANGES[-1][0]
+    for kind, what, (rt_min, ratio_max) in (
+        ("step", "40 V step", STEP_TARGET),
+        ("loop", "MPC loop", LOOP_TARGET),
+    ):
+        wall = best[(shipped, kind)][0]
+        rt, ratio = DURATION / wall, wall / best[(today, kind)][0]
+        verdict = "PASS" if rt >= rt_min and ratio <= ratio_max else "FAIL"
+        print(
+            f"target {what}: {rt:.1f} x real time (>= {rt_min:g}), {ratio:.3f} of today's "
+            f"default's time (<= {ratio_max:g}): {verdict}"
+        )
+    return commands
+
+
+def accuracy_contract(commands: np.ndarray) -> None:
+    """Reference errors of today's default and the shipped plant (40 V step, MPC replay)."""
+    rig = RigSpec.paper()
+    cases = {
+        "40 V step": np.tile([V_M, 0.0], (round(DURATION / DT), 1)),
+        "MPC replay": commands,
+    }
+    print(
+        "\nAccuracy contract: max error / max |reference| in % [theta, tip, v_oc]; reference "
+        "32 elements, h = 1.25e-4 s, 16-piece step split, full Newton 1e-8, full integration"
+    )
+    print("(the MPC's own commands, recorded in the loop on the shipped plant, replayed open loop)")
+    limits = [100 * CONTRACT[k] for k in OUTPUTS]
+    print(f"contract: theta {limits[0]:g} %, tip {limits[1]:g} %, v_oc {limits[2]:g} %")
+    plants = {"today's default": FemPlant(rig, **LEGACY), "shipped": FemPlant(rig)}
+    for case, inputs in cases.items():
+        _, ref = _stepped(FemPlant(rig, **REFERENCE), inputs)
+        for label, plant in plants.items():
+            e = _errors(_stepped(plant, inputs)[1], ref)
+            ok = all(v <= CONTRACT[k] for k, v in zip(OUTPUTS, e, strict=True))
+            print(
+                f"  {case:<11} {label:<16} "
+                + ", ".join(f"{k} {100 * v:.4f} %" for k, v in zip(OUTPUTS, e, strict=True))
+                + ("  within" if ok else "  OUTSIDE")
+            )
+
+
+def split_study(rig: RigSpec, commands: np.ndarray) -> None:
+    """The post-jump split, step size and mesh behind the defaults (issue 24), and the
+    model change of reduced integration and the Jacobian rule's threshold."""
+    cases = {
+        "40 V step": np.tile([V_M, 0.0], (round(DURATION / DT), 1)),
+        "MPC replay": commands,
+    }
+    refs = {name: _stepped(FemPlant(rig, **REFERENCE), u)[1] for name, u in cases.items()}
+    shipped = {"reuse_pattern": True, "jacobian_update_angle": 2.5e-3, "reduced_integration": True}
+    rows: list[tuple[str, dict[str, Any]]] = [("today's default", dict(LEGACY))]
+    for h, n_split in ((2e-3, 8), (2e-3, 16), (2.5e-3, 16), (2.5e-3, 20), (2.5e-3, 24)):
+        for split, scale in (("step", None), ("first", None), ("first", (0.1, 0.4))):
+            if split == "step" and n_split > 16:
+                continue
+            label = f"h={1e3 * h:g} ms {split}/{n_split} scale={scale}"
+            rows.append(
+                (
+                    label,
+                    {
+                        **LEGACY,
+                        **shipped,
+                        "step_size": h,
+                        "jump_split": split,
+                        "jump_substeps": n_split,
+                        "jump_scale": scale,
+                    },
+                )
+            )
+    for scale in ((0.05, 0.2), (0.2, 0.8), (1.0, 4.0)):
+        rows.append((f"shipped, scale={scale}", {"jump_scale": scale}))
+    for n in (12, 14):
+        rows.append((f"shipped, {n} elements", {"n_elements": n}))
+    print(
+        "\nSplit study: max error / max |reference| in % [theta, tip, v_oc], integrator "
+        "steps, wall s (one run each); reference as for the contract"
+    )
+    for label, keywords in rows:
+        cells = []
+        for name, u in cases.items():
+            plant = FemPlant(rig, **keywords)
+            wall, out = _stepped(plant, u)
+            e = 100 * _errors(out, refs[name])
+            cells.append(
+                f"{name}: {e[0]:.4f} {e[1]:.3f} {e[2]:.3f} "
+                f"{plant.solver_statistics()['steps']:>5} {wall:.2f}s"
+            )
+        print(f"  {label:<40} " + " | ".join(cells))
+
+    print("\nReduced integration (useReducedOrderIntegration): change of the shipped plant's")
+    print("response against full integration (0), max error / max |full| in %")
+    for name, u in cases.items():
+        full = _stepped(FemPlant(rig, reduced_integration=False), u)[1]
+        for order in (1, 2):
+            plant = FemPlant(rig)
+            if order == 2:  # not offered by FemPlant: set on the stepping system's elements
+                mbs = plant._sys.mbs
+                for item in range(mbs.systemData.NumberOfObjects()):
+                    if mbs.GetObject(item)["objectType"] == "ANCFCable2D":
+                        mbs.SetObjectParameter(item, "useReducedOrderIntegration", 2)
+                mbs.Assemble()  # _stepped's reset initialises the solver again
+            e = 100 * _errors(_stepped(plant, u)[1], full)
+            print(f"  {name:<11} order {order}: {e[0]:.2e} {e[1]:.2e} {e[2]:.2e}")
+
+    print("\nJacobian rule threshold (jacobian_update_angle, rad a step), shipped plant, best of 3")
+    for angle in (None, 1e-3, 2.5e-3, 5e-3, 0.0):
+        plant = FemPlant(rig, jacobian_update_angle=angle)
+        cells = []
+        for name, u in cases.items():
+            wall = min(_stepped(plant, u)[0] for _ in range(3))
+            stats = plant.solver_statistics()
+            cells.append(
+                f"{name}: {DURATION / wall:5.1f} x, {stats['jacobians'] / stats['steps']:.2f} "
+                "jac/step"
+            )
+        print(f"  {angle!s:<8} " + " | ".join(cells))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--repeats", type=int, default=3, help="timing repeats (best taken)")
-    parser.add_argument("--study", action="store_true", help="also run the step/Newton studies")
+    parser.add_argument("--repeats", type=int, default=5, help="timing repeats (best taken)")
+    parser.add_argument("--study", action="store_true", help="also the studies behind defaults")
+    parser.add_argument("--meshes", action="store_true", help="also 8/16/32 elements' costs")
     parser.add_argument("--long-beam", action="store_true", help="also the 8 m beam's accuracy")
+    parser.add_argument(
+        "--imperfections", action="store_true", help="also the imperfections' speed"
+    )
     parser.add_argument(
         "--imperfections-only", action="store_true", help="only the imperfections' speed"
     )
@@ -350,12 +622,16 @@ def main() -> None:
     if args.imperfections_only:
         imperfection_figures(rig, args.repeats)
         return
-    main_figures(rig, args.repeats)
-    accuracy(rig)
-    imperfection_figures(rig, args.repeats)
+    commands = issue24_figures(args.repeats)
+    accuracy_contract(commands)
+    if args.meshes:
+        main_figures(rig, args.repeats)
+    if args.imperfections:
+        imperfection_figures(rig, args.repeats)
     if args.long_beam:
         long_beam()
     if args.study:
+        split_study(rig, commands)
         step_study(rig)
         newton_study(rig)
 

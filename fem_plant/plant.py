@@ -90,7 +90,7 @@ STEP_GROWTH_WINDOW = 12
 #: first step_size in equal pieces ("step": the plant before issue 24, and the default for
 #: a rig with hub Coulomb friction, whose stick-slip bristle needs it).
 DEFAULT_JUMP_SPLIT = "first"
-#: ``jump_substeps`` of the "step" split (the plant's default before issue 24).
+#: ``jump_substeps`` of the "step" split (the plant's default before issue 24, kept for it).
 STEP_JUMP_SUBSTEPS = 8
 #: The input jump, [v_m, v_p] in V, that gets the full ``jump_substeps`` split; a smaller
 #: jump gets proportionally fewer pieces (None: every jump the full split).
@@ -176,17 +176,16 @@ class FemPlant:
     ----------
     rig : RigSpec
         Every physical parameter comes from here.
-    n_elements : int, default 12
+    n_elements : int, default 16
         Number of cable elements; at least one per segment between film ends (4 for the
         paper's rig). Nodes sit at every film end; the mesh is otherwise as uniform as
-        possible (:func:`fem_plant.mesh.beam_mesh`). 12 keeps the first four clamped
-        frequencies within 0.07 % of (15) and the time responses within the accuracy
-        contract (docs/fem_plant.md, "Accuracy contract"); it was 16 before issue 24.
+        possible (:func:`fem_plant.mesh.beam_mesh`).
     step_size : float, default 2e-3
-        Largest integrator step h, s. A ``step(u, dt)`` takes ``ceil(dt / h)`` equal steps
-        (after the post-jump split, ``jump_split``); no step is shorter than ``min_step``,
-        and none longer than ``MAX_STEP_GROWTH`` times the shortest of the
-        ``STEP_GROWTH_WINDOW`` steps before it (after a short step the steps grow in stages).
+        Largest integrator step h, s (5 steps a 10 ms sample). A ``step(u, dt)``
+        takes ``ceil(dt / h)`` equal steps (after the post-jump split, ``jump_split``); no
+        step is shorter than ``min_step``, and none longer than ``MAX_STEP_GROWTH`` times
+        the shortest of the ``STEP_GROWTH_WINDOW`` steps before it (after a short step the
+        steps grow in stages).
     drive : {"motor", "prescribed"}, default "motor"
         ``"motor"``: the hub turns under the motor torque and friction. ``"prescribed"``:
         the hub angle is imposed (kinematic drive for validation); ``v_m`` is then ignored
@@ -222,13 +221,15 @@ class FemPlant:
         split; at most ``step_size / (2 min_step)`` (5000 at the default step).
     jump_split : {"first", "step"}, optional
         ``"first"``: only the first integrator step after a change is shortened, to
-        ``step_size / k`` (k = ``jump_substeps`` for a full jump, below); the steps after it
-        grow back under the ``MAX_STEP_GROWTH`` rule. ``"step"``: the first ``step_size`` of
-        integration after a change is taken in k equal pieces (continued into the next
-        calls if the call is shorter), the plant's rule before issue 24. Default: "first",
+        ``step_size / k`` (k = ``jump_substeps`` for a full jump, below; 0.125 ms by
+        default); the steps after it grow back under the ``MAX_STEP_GROWTH`` rule.
+        ``"step"``: the first ``step_size`` of integration after a change is taken in k
+        equal pieces (continued into the next calls if the call is shorter), the plant's
+        rule before issue 24. Default: "first",
         or "step" for a rig with hub Coulomb friction (the stick-slip bristle's 0.27 ms
         velocity transient must be resolved after a torque jump, or a hub held at 95 % of
-        the breakaway torque slips by two creep bounds, measured).
+        the breakaway torque slips by two creep bounds, measured); with it the default
+        ``jump_substeps`` is 8, the plant's split before issue 24.
     jump_scale : pair of float or None, default (0.1, 0.4)
         The input jump [v_m, v_p], V, that gets the whole ``jump_substeps``: a jump of
         ``d`` gets ``k = ceil(jump_substeps * max(|d_m| / s_m, |d_p| / s_p))`` pieces,
@@ -329,6 +330,13 @@ class FemPlant:
         if n_elements < 1:
             raise InputError(f"n_elements must be >= 1, got {n_elements!r}")
         self.node_x = beam_mesh(rig, int(n_elements))  # ValueError below the minimum
+        if jump_split is None:  # the rig's: the stick-slip bristle needs the resolved zone
+            jump_split = "step" if rig.hub.has_coulomb_friction else DEFAULT_JUMP_SPLIT
+        if jump_split not in _JUMP_SPLITS:
+            raise InputError(
+                f"jump_split must be one of {_JUMP_SPLITS} or None, got {jump_split!r}"
+            )
+        self.jump_split = jump_split
         self.step_size = _check_positive_float("step_size", step_size, "s")
         if drive not in _DRIVES:
             raise InputError(f"drive must be one of {_DRIVES}, got {drive!r}")
@@ -368,13 +376,6 @@ class FemPlant:
         self.spectral_radius = float(spectral_radius)
         self.max_newton_iterations = int(max_newton_iterations)
         self.min_step = max(MIN_STEP_RATIO * self.step_size, MIN_STEP_FLOOR)
-        if jump_split is None:  # the rig's: the stick-slip bristle needs the resolved zone
-            jump_split = "step" if rig.hub.has_coulomb_friction else DEFAULT_JUMP_SPLIT
-        if jump_split not in _JUMP_SPLITS:
-            raise InputError(
-                f"jump_split must be one of {_JUMP_SPLITS} or None, got {jump_split!r}"
-            )
-        self.jump_split = jump_split
         if jump_substeps is None:
             jump_substeps = DEFAULT_JUMP_SUBSTEPS if jump_split == "first" else STEP_JUMP_SUBSTEPS
         max_split = max(1, math.floor(0.5 * self.step_size / self.min_step))

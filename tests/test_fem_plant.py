@@ -35,7 +35,7 @@ def closed_form_clamped(rig, n: int = 4) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def plant(paper_rig) -> FemPlant:
-    """The default plant of the paper's rig (12 elements, motor drive)."""
+    """The default plant of the paper's rig (16 elements, motor drive)."""
     return FemPlant(paper_rig)
 
 
@@ -339,7 +339,7 @@ def test_stepping_reproduces_one_long_step(plant, paper_rig):
     # The defaults: after the first-step split the steps grow back in stages that each
     # call divides into its own equal steps, and past 1.25 rad/s the chopped calls take a
     # Jacobian every step: two step sequences of one model, which differ by the
-    # discretization error of those stages (measured 3.7e-6 relative; the accuracy
+    # discretization error of those stages (measured 7.4e-6 relative; the accuracy
     # contract is 1.2e-3 of each signal's maximum).
     for p, rel in ((same_steps, 1e-6), (plant, 1e-4)):
         p.reset()
@@ -698,10 +698,7 @@ def test_default_absolute_tolerance_scales_with_the_rig(paper_rig):
 
     fine = FemPlant(paper_rig, n_elements=64)
     assert fine.newton_absolute_tolerance == newton_absolute_tolerance(paper_rig, fine.node_x)
-    assert FemPlant(paper_rig, n_elements=16).newton_absolute_tolerance == pytest.approx(
-        3.2e-7, rel=0.01
-    )
-    assert FemPlant(paper_rig).newton_absolute_tolerance == pytest.approx(2.28e-7, rel=0.01)
+    assert FemPlant(paper_rig).newton_absolute_tolerance == pytest.approx(3.2e-7, rel=0.01)
     fine.step([0.0, 1.0], 0.01)
     assert fine.signals["v_oc"] != 0.0
     old = FemPlant(paper_rig, n_elements=64, newton_absolute_tolerance=1e-7)
