@@ -20,7 +20,7 @@ import pytest
 
 pytest.importorskip("exudyn")
 
-from fem_plant import InputError
+from fem_plant import InputError, RigSpec
 from fem_plant.exudyn_module import (
     FAST_ENVIRONMENT_VARIABLE,
     FAST_MODULE,
@@ -65,6 +65,77 @@ def _mixed_inputs(n: int, seed: int = 1) -> np.ndarray:
     u = np.column_stack([rng.uniform(-50, 50, n), rng.uniform(-200, 200, n)])
     u[:20] = [40.0, 0.0]
     return u
+
+
+# ---------------------------------------------------------------------------------------
+# The accuracy contract
+# ---------------------------------------------------------------------------------------
+#: Max error / max |reference| allowed (docs/fem_plant.md, "Accuracy contract").
+CONTRACT = {"theta": 1e-4, "tip_deflection": 1.2e-3, "v_oc": 1.2e-3}
+#: The fine converged reference: 32 elements (mesh error of 16 below 5.4e-5 of the
+#: signals), h = 1.25e-4 s with every jump's first step_size in 16 pieces, full Newton at
+#: 1e-8, full Gauss integration.
+REFERENCE = {
+    "n_elements": 32,
+    "step_size": 1.25e-4,
+    "jump_split": "step",
+    "jump_substeps": 16,
+    "jump_scale": None,
+    "modified_newton": False,
+    "newton_tolerance": 1e-8,
+    "reduced_integration": False,
+}
+
+
+def _mpc_commands(rig: RigSpec, duration: float) -> np.ndarray:
+    """The paper's MPC (default tuning) positioning the default plant: its commands, V."""
+    from studies import simulate
+    from studies.paper import PaperSetup, make_paper_controllers
+
+    setup = PaperSetup(rig=rig)
+    commands: list[np.ndarray] = []
+    plant = FemPlant(rig)
+
+    class Recording:
+        def __getattr__(self, name: str):
+            return getattr(plant, name)
+
+        def step(self, u: np.ndarray, dt: float) -> np.ndarray:
+            commands.append(np.array(u, dtype=float))
+            return plant.step(u, dt)
+
+    mpc = make_paper_controllers(setup)["mpc"]
+    run = simulate(Recording(), mpc, setup.reference, duration, setup.Ts, preview=setup.p)
+    assert run.error is None
+    return np.array(commands)
+
+
+def _check_contract(paper_rig: RigSpec, duration: float) -> None:
+    cases = {
+        "40 V step": np.tile([40.0, 0.0], (round(duration / DT), 1)),
+        "MPC replay": _mpc_commands(paper_rig, duration),
+    }
+    for case, inputs in cases.items():
+        ref = _run(FemPlant(paper_rig, **REFERENCE), inputs)
+        err = _errors(_run(FemPlant(paper_rig), inputs), ref)
+        for key, e in zip(KEYS, err, strict=True):
+            assert e <= CONTRACT[key], (case, key, e)
+
+
+def test_accuracy_contract_on_one_second(paper_rig):
+    # 1 s of the 40 V step and of the MPC's own commands (the move's acceleration, its
+    # largest jumps and the first vibration cycles), replayed open loop. Measured, % of
+    # each signal's maximum [theta, tip, v_oc]: step 0.0084, 0.055, 0.066; replay 0.0089,
+    # 0.088, 0.087. The plant before issue 24 (LEGACY) is 0.0178, 0.173, 0.171 off on the
+    # replay: outside the contract.
+    _check_contract(paper_rig, 1.0)
+
+
+@pytest.mark.slow
+def test_accuracy_contract_on_five_seconds(paper_rig):
+    # The benchmark's run: 5 s (measured 0.0014, 0.055, 0.066 % on the step and 0.0081,
+    # 0.088, 0.087 % on the replay).
+    _check_contract(paper_rig, 5.0)
 
 
 # ---------------------------------------------------------------------------------------
@@ -261,3 +332,84 @@ def test_friction_rig_keeps_the_step_split(paper_rig):
 def test_new_options_are_validated(paper_rig, kwargs, match):
     with pytest.raises(InputError, match=match):
         FemPlant(paper_rig, **kwargs)
+
+
+# ---------------------------------------------------------------------------------------
+# Stability of the first-step split's sample patterns (docs/fem_plant.md, "Step-size
+# changes"): generalized-alpha's unresolved modes under the plant's own step sequences
+# ---------------------------------------------------------------------------------------
+def _alpha_step(omega: float, h: float, rho: float = 0.9) -> np.ndarray:
+    """One Arnold-Bruls generalized-alpha step of x'' = -omega^2 x, in (omega x, v, a/omega).
+
+    The recursion Exudyn integrates with (index-3 form): Newmark updates with the
+    algorithmic acceleration a, ``(1 - a_m) a1 + a_m a0 = (1 - a_f) x''1 + a_f x''0``.
+    """
+    a_m, a_f = (2 * rho - 1) / (rho + 1), rho / (rho + 1)
+    gamma = 0.5 + a_f - a_m
+    beta = 0.25 * (gamma + 0.5) ** 2
+    w2 = omega * omega
+    c = (1 - a_m) + (1 - a_f) * w2 * h * h * beta
+    acc = np.array([-w2, -(1 - a_f) * w2 * h, -(1 - a_f) * w2 * h * h * (0.5 - beta) - a_m]) / c
+    x = np.array([1.0, h, h * h * (0.5 - beta)]) + h * h * beta * acc
+    v = np.array([0.0, 1.0, h * (1 - gamma)]) + h * gamma * acc
+    scale = np.diag([omega, 1.0, 1.0 / omega])
+    return scale @ np.vstack([x, v, acc]) @ np.linalg.inv(scale)
+
+
+def _growth_per_sample(steps: list[float], n_samples: int, omega: float) -> float:
+    """Asymptotic amplification a sample (top Lyapunov exponent of the step products)."""
+    state, log_norm, skip = np.eye(3), 0.0, len(steps) // 4
+    for i, h in enumerate(steps):
+        state = _alpha_step(omega, h) @ state
+        norm = np.linalg.norm(state)
+        state /= norm
+        if i >= skip:
+            log_norm += np.log(norm)
+    return float(np.exp(log_norm / (n_samples * (len(steps) - skip) / len(steps))))
+
+
+def test_first_step_split_patterns_do_not_amplify_unresolved_modes(paper_rig):
+    # Reference: the linear analysis behind MAX_STEP_GROWTH (undamped modes omega h >> 1,
+    # the cable's axial modes from 7.9e3 rad/s; the 8.03 ms delay's pattern grew them
+    # 1.37-fold a sample and Newton failed). The plant's own step sequences for full jumps
+    # every sample (+-50 V, +-200 V alternating, each split in 16) and for jumps of random
+    # size, in 10 ms and 1 ms calls and behind delays of 2e-6 s, 3e-5 s, 8.03 ms and
+    # Ts - 2e-6 s: every mode from 5e3 to 1e8 rad/s decays (measured at most 0.951 a
+    # sample; without the growth rule the delayed full jumps grow them 1.32 to 23 times a
+    # sample, so the rule is what this checks).
+    rng = np.random.default_rng(3)
+    n = 60
+    jumps = 10 ** rng.uniform(-4, np.log10(50), (n, 2)) * rng.choice([-1, 1], (n, 2))
+    sequences = {
+        "full": np.array([[50.0, 200.0] if k % 2 == 0 else [-50.0, -200.0] for k in range(n)]),
+        "random": np.clip(np.cumsum(jumps * [1.0, 4.0], axis=0), [-50, -200], [50, 200]),
+    }
+
+    def steps_of(inputs, calls):
+        plant = FemPlant(paper_rig, n_elements=4)
+        steps: list[float] = []
+        plant._advance = lambda t0, t1, k: steps.extend([(t1 - t0) / k] * k)
+        plant._read_state = lambda: None
+        previous = np.zeros(2)
+        for u in inputs:
+            for u_piece, dt in calls(previous, u):
+                plant.step(u_piece, dt)
+            previous = u
+        return steps
+
+    def delayed(d):
+        return lambda p, u: [(p, d), (u, DT - d)]
+
+    patterns = {
+        "10 ms": lambda p, u: [(u, DT)],
+        "1 ms": lambda p, u: [(u, DT / 10)] * 10,
+        "delay 2e-6 s": delayed(2e-6),
+        "delay 3e-5 s": delayed(3e-5),
+        "delay 8.03 ms": delayed(8.03e-3),
+        "delay Ts - 2e-6 s": delayed(DT - 2e-6),
+    }
+    for which, inputs in sequences.items():
+        for name, calls in patterns.items():
+            steps = steps_of(inputs, calls)
+            for omega in np.logspace(np.log10(5e3), 8, 6):
+                assert _growth_per_sample(steps, n, omega) < 0.99, (which, name, omega)
