@@ -95,7 +95,11 @@ def main_figures(rig: RigSpec, repeats: int) -> None:
 
 
 def step_study(rig: RigSpec) -> None:
-    """Step size h x jump_substeps on a held step and on a worst-case random ZOH input."""
+    """Step size h x jump_substeps on a held step and on a worst-case random ZOH input.
+
+    With the plant's settings before issue 24 (:data:`LEGACY`: the step split), the study
+    behind its h = 2 ms and split of 8; :func:`split_study` is issue 24's.
+    """
     rng = np.random.default_rng(0)
     n = 30
     random_u = np.column_stack([rng.uniform(-20, 20, n), rng.uniform(-200, 200, n)])
@@ -119,18 +123,22 @@ def step_study(rig: RigSpec) -> None:
         for k in (1, 4, 8, 16):
             cells = []
             for name, u in cases.items():
-                wall, out = _stepped(FemPlant(rig, step_size=h, jump_substeps=k), u)
+                plant = FemPlant(rig, **{**LEGACY, "step_size": h, "jump_substeps": k})
+                wall, out = _stepped(plant, u)
                 e = 100 * _errors(out, refs[name])
                 cells.append(f"{e[0]:6.3f} {e[1]:6.3f} {e[2]:6.3f} {wall:6.2f}s")
             print(f"{h:>7.1e} {k:>5}  " + "  ".join(f"{c:>30}" for c in cells))
 
 
 def newton_study(rig: RigSpec) -> None:
-    """Newton relative/absolute tolerance and modified vs full Newton at the default h."""
+    """Newton relative/absolute tolerance and modified vs full Newton at h = 2 ms, with the
+    plant's settings before issue 24 (:data:`LEGACY`), as documented."""
     inputs = np.tile([V_M, 0.0], (round(DURATION / DT), 1))
     print("\nNewton study on the 40 V step (5 s, default h and mesh)")
     print("errors against the same h with full Newton at relative tolerance 1e-9")
-    _, ref = _stepped(FemPlant(rig, modified_newton=False, newton_tolerance=1e-9), inputs)
+    _, ref = _stepped(
+        FemPlant(rig, **LEGACY, modified_newton=False, newton_tolerance=1e-9), inputs
+    )
     print(
         f"{'rel tol':>8} {'abs tol':>8} {'Newton':>8} {'wall (s)':>8} {'its/step':>8} "
         f"{'jac/step':>8}  error [theta, tip, v_oc] %"
@@ -140,6 +148,7 @@ def newton_study(rig: RigSpec) -> None:
             for modified in (True, False):
                 plant = FemPlant(
                     rig,
+                    **LEGACY,
                     newton_tolerance=rel,
                     newton_absolute_tolerance=absolute,
                     modified_newton=modified,
