@@ -145,6 +145,9 @@ def _check_bool(name: str, value: object) -> bool:
 def _check_jump_scale(value: object) -> tuple[float, float] | None:
     if value is None:
         return None
+    if isinstance(value, str):
+        raise InputError(f'jump_scale must be None, "default" or a pair [v_m, v_p] in V, '
+                         f"got {value!r}")
     if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray) or len(value) != 2:
         raise InputError(f"jump_scale must be None or a pair [v_m, v_p] in V, got {value!r}")
     return tuple(_check_positive_float(f"jump_scale[{i}]", v, "V") for i, v in enumerate(value))
@@ -230,12 +233,16 @@ class FemPlant:
         velocity transient must be resolved after a torque jump, or a hub held at 95 % of
         the breakaway torque slips by two creep bounds, measured); with it the default
         ``jump_substeps`` is 8, the plant's split before issue 24.
-    jump_scale : pair of float or None, default (0.1, 0.4)
+    jump_scale : pair of float, None or "default"
         The input jump [v_m, v_p], V, that gets the whole ``jump_substeps``: a jump of
         ``d`` gets ``k = ceil(jump_substeps * max(|d_m| / s_m, |d_p| / s_p))`` pieces,
-        at least 1 (no split) and at most ``jump_substeps``. 0.2 % of each amplifier's
-        range: jumps below it are the QP's round-off and the MPC's smallest moves
-        (docs/fem_plant.md, "Split by the jump's size"). None splits every change fully.
+        at least 1 (no split) and at most ``jump_substeps``. None splits every change
+        fully. ``"default"``: (0.1, 0.4) V with the first-step split, 0.2 % of each
+        amplifier's range (jumps below it are the QP's round-off and the MPC's smallest
+        moves, docs/fem_plant.md "Split by the jump's size"), and None with the step split
+        (a stuck hub's bristle needs small torque jumps resolved too: with the scale the
+        imperfections study's friction cases leave a limit cycle or 15 times the residual
+        vibration of a fine reference, measured).
     jacobian_update_angle : float or None, default 2.5e-3
         Hub rotation per integrator step, rad, above which a ``SolveSteps`` call computes a
         Jacobian at every step (Exudyn's ``modifiedNewtonJacUpdatePerStep``, with the
@@ -317,7 +324,7 @@ class FemPlant:
         jump_substeps: int | None = None,
         stick_stiffness: float | None = None,
         jump_split: str | None = None,
-        jump_scale: Sequence[float] | None = DEFAULT_JUMP_SCALE,
+        jump_scale: Sequence[float] | str | None = "default",
         jacobian_update_angle: float | None = DEFAULT_JACOBIAN_UPDATE_ANGLE,
         reuse_pattern: bool = DEFAULT_REUSE_PATTERN,
         reduced_integration: bool = DEFAULT_REDUCED_INTEGRATION,
@@ -388,6 +395,10 @@ class FemPlant:
                 f"jump_substeps must be an integer in [1, {max_split}], got {jump_substeps!r}"
             )
         self.jump_substeps = int(jump_substeps)
+        if isinstance(jump_scale, str) and jump_scale == "default":
+            # The stick-slip bristle also needs small torque jumps resolved: with the step
+            # split every change is split fully (the plant before issue 24).
+            jump_scale = DEFAULT_JUMP_SCALE if jump_split == "first" else None
         self.jump_scale = _check_jump_scale(jump_scale)
         if jacobian_update_angle is None:
             self.jacobian_update_angle = math.inf

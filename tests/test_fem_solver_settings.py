@@ -303,14 +303,18 @@ def test_first_step_split_takes_one_short_step_after_a_jump(paper_rig):
 
 
 def test_friction_rig_keeps_the_step_split(paper_rig):
-    # The stick-slip bristle's velocity transient (0.27 ms) must be resolved after a torque
-    # jump (docs/fem_plant.md): the rig with Coulomb friction takes the step split of 8.
+    # The stick-slip bristle's velocity transient (0.27 ms) must be resolved after every
+    # torque jump, small ones included (docs/fem_plant.md): the rig with Coulomb friction
+    # takes the plant's split before issue 24, the whole first step_size in 8 pieces after
+    # every change.
     from fem_plant import TYPICAL_HUB_FRICTION
 
     plant = FemPlant(paper_rig.replace(hub=TYPICAL_HUB_FRICTION))
-    assert (plant.jump_split, plant.jump_substeps) == ("step", 8)
+    assert (plant.jump_split, plant.jump_substeps, plant.jump_scale) == ("step", 8, None)
     plant = FemPlant(paper_rig)
-    assert (plant.jump_split, plant.jump_substeps) == ("first", 16)
+    assert (plant.jump_split, plant.jump_substeps, plant.jump_scale) == ("first", 16, (0.1, 0.4))
+    plant = FemPlant(paper_rig, jump_split="step")
+    assert (plant.jump_substeps, plant.jump_scale) == (8, None)
 
 
 @pytest.mark.parametrize(
@@ -321,8 +325,9 @@ def test_friction_rig_keeps_the_step_split(paper_rig):
             r"jump_split must be one of \('first', 'step'\) or None, got 'zone'",
         ),
         ({"jump_scale": (0.1,)}, r"jump_scale must be None or a pair \[v_m, v_p\] in V"),
+        ({"jump_scale": "auto"}, r'jump_scale must be None, "default" or a pair .*got \'auto\''),
         ({"jump_scale": (0.1, -1.0)}, r"jump_scale\[1\] must be positive .*got -1.0"),
-        ({"jump_scale": "0.1"}, r"jump_scale must be None or a pair"),
+        ({"jump_scale": "0.1"}, r'jump_scale must be None, "default" or a pair'),
         ({"jacobian_update_angle": -1e-3}, r"jacobian_update_angle must be >= 0 .*-0.001"),
         ({"jacobian_update_angle": "x"}, r"jacobian_update_angle must be a real number in rad"),
         ({"reuse_pattern": 1}, r"reuse_pattern must be True or False, got 1"),
