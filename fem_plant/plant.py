@@ -11,12 +11,13 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from typing import ClassVar
 
-import exudyn as exu
 import numpy as np
 
 from fem_plant.amplifier import AmplifierDynamics
 from fem_plant.damping import bending_damping
 from fem_plant.errors import InputError, InputTypeError, PlantError, RunError
+from fem_plant.exudyn_module import MODULE_NAME as _EXUDYN_MODULE
+from fem_plant.exudyn_module import exu
 from fem_plant.kinematics import angular_momentum, centre_line, slope_angle_difference
 from fem_plant.linearization import LinearizedPlant, linearize
 from fem_plant.mesh import beam_mesh
@@ -31,14 +32,21 @@ from fem_plant.system import (
 from fem_plant.tolerances import newton_absolute_tolerance as _rig_absolute_tolerance
 
 __all__ = [
+    "DEFAULT_JACOBIAN_UPDATE_ANGLE",
+    "DEFAULT_JUMP_SCALE",
+    "DEFAULT_JUMP_SPLIT",
     "DEFAULT_JUMP_SUBSTEPS",
     "DEFAULT_NEWTON_TOLERANCE",
     "DEFAULT_N_ELEMENTS",
+    "DEFAULT_REDUCED_INTEGRATION",
+    "DEFAULT_REUSE_PATTERN",
     "DEFAULT_STEP_SIZE",
     "MAX_STEP_GROWTH",
     "MIN_STEP_FLOOR",
     "MIN_STEP_RATIO",
+    "PER_STEP_TOLERANCE_FACTOR",
     "STEP_GROWTH_WINDOW",
+    "STEP_JUMP_SUBSTEPS",
     "FemPlant",
     "PlantError",
 ]
@@ -51,7 +59,7 @@ DEFAULT_STEP_SIZE = 2e-3
 #: Default Newton relative residual tolerance (docs/fem_plant.md, Newton study).
 DEFAULT_NEWTON_TOLERANCE = 1e-5
 #: Default split of the first integrator step after an input change (step-size study).
-DEFAULT_JUMP_SUBSTEPS = 8
+DEFAULT_JUMP_SUBSTEPS = 16
 #: The shortest integrator step, as a fraction of ``step_size``. Exudyn's generalized-alpha
 #: (Arnold-Bruls, index-3 constraints) iterates on positions and updates the accelerations
 #: by ``(1 - alpha_m) / ((1 - alpha_f) beta h^2)`` times each position increment, so the
@@ -79,8 +87,28 @@ MIN_STEP_FLOOR = 1e-8
 MAX_STEP_GROWTH = 8.0
 #: ... the number of steps over which the shortest one bounds the next (see above).
 STEP_GROWTH_WINDOW = 12
+#: After an input jump, shorten only the first integrator step ("first"), or take the whole
+#: first step_size in equal pieces ("step": the plant before issue 24, and the default for
+#: a rig with hub Coulomb friction, whose stick-slip bristle needs it).
+DEFAULT_JUMP_SPLIT = "first"
+#: ``jump_substeps`` of the "step" split (the plant's default before issue 24, kept for it).
+STEP_JUMP_SUBSTEPS = 8
+#: The input jump, [v_m, v_p] in V, that gets the full ``jump_substeps`` split; a smaller
+#: jump gets proportionally fewer pieces (None: every jump the full split).
+DEFAULT_JUMP_SCALE: tuple[float, float] | None = (0.1, 0.4)
+#: Hub rotation per integrator step, rad, above which a ``SolveSteps`` call computes a
+#: Jacobian at every step (None: never; Exudyn's modified Newton decides alone).
+DEFAULT_JACOBIAN_UPDATE_ANGLE: float | None = 2.5e-3
+#: With a Jacobian at every step, Newton's relative tolerance is ``newton_tolerance`` times
+#: this (a fresh Jacobian stops after about one iteration, with a larger Newton error).
+PER_STEP_TOLERANCE_FACTOR = 0.1
+#: Reuse the sparse LU's analysed pattern between factorizations.
+DEFAULT_REUSE_PATTERN = True
+#: Cable2D reduced Gauss integration (useReducedOrderIntegration = 1).
+DEFAULT_REDUCED_INTEGRATION = True
 
 _DRIVES = ("motor", "prescribed")
+_JUMP_SPLITS = ("first", "step")
 _HUB_BC = ("clamped", "free")
 _RATE_EPS = 1e-6  # s, central-difference step for a prescribed angle without a rate
 #: I5: an eigenvalue below minus this (rad^2/s^2) marks an unstable equilibrium. The free
@@ -98,6 +126,32 @@ def _check_positive_float(name: str, value: object, unit: str) -> float:
     if not math.isfinite(value) or value <= 0.0:
         raise InputError(f"{name} must be positive and finite ({unit}), got {value!r}")
     return value
+
+
+def _check_nonnegative_float(name: str, value: object, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise InputError(f"{name} must be a real number in {unit}, got {value!r}")
+    value = float(value)
+    if math.isnan(value) or value < 0.0:
+        raise InputError(f"{name} must be >= 0 ({unit}), got {value!r}")
+    return value
+
+
+def _check_bool(name: str, value: object) -> bool:
+    if not isinstance(value, bool | np.bool_):
+        raise InputError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def _check_jump_scale(value: object) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    if isinstance(value, str):
+        raise InputError(f'jump_scale must be None, "default" or a pair [v_m, v_p] in V, '
+                         f"got {value!r}")
+    if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray) or len(value) != 2:
+        raise InputError(f"jump_scale must be None or a pair [v_m, v_p] in V, got {value!r}")
+    return tuple(_check_positive_float(f"jump_scale[{i}]", v, "V") for i, v in enumerate(value))
 
 
 class FemPlant:
@@ -131,10 +185,11 @@ class FemPlant:
         paper's rig). Nodes sit at every film end; the mesh is otherwise as uniform as
         possible (:func:`fem_plant.mesh.beam_mesh`).
     step_size : float, default 2e-3
-        Largest integrator step h, s. A ``step(u, dt)`` takes ``ceil(dt / h)`` equal steps
-        (after the split of ``jump_substeps``); no step is shorter than ``min_step``, and
-        none longer than ``MAX_STEP_GROWTH`` times the shortest of the
-        ``STEP_GROWTH_WINDOW`` steps before it (after a short call the steps grow in stages).
+        Largest integrator step h, s (5 steps a 10 ms sample). A ``step(u, dt)``
+        takes ``ceil(dt / h)`` equal steps (after the post-jump split, ``jump_split``); no
+        step is shorter than ``min_step``, and none longer than ``MAX_STEP_GROWTH`` times
+        the shortest of the ``STEP_GROWTH_WINDOW`` steps before it (after a short step the
+        steps grow in stages).
     drive : {"motor", "prescribed"}, default "motor"
         ``"motor"``: the hub turns under the motor torque and friction. ``"prescribed"``:
         the hub angle is imposed (kinematic drive for validation); ``v_m`` is then ignored
@@ -160,15 +215,52 @@ class FemPlant:
         Generalized-alpha spectral radius at infinite frequency, in [0, 1].
     max_newton_iterations : int, default 25
         Newton iterations per integrator step before :class:`PlantError`.
-    jump_substeps : int, default 8
-        When the input changes, the first ``step_size`` of integration after the change is
-        taken in steps of ``step_size / jump_substeps`` (continued into the next ``step``
-        calls if the call is shorter). Generalized-alpha carries the (algorithmic)
-        acceleration across a zero-order-hold jump, a first-order error proportional to
-        the steps that follow the jump; shorter steps there divide the error by about this
-        factor at the cost of ``jump_substeps - 1`` extra steps per input change (none for
-        a held input). 1 disables it; at most ``step_size / (2 min_step)`` (5000 at the
-        default step) (docs/fem_plant.md, step-size study).
+    jump_substeps : int, optional
+        How finely the integration after an input change is split (``jump_split``);
+        default 16 for the "first" split and 8 (``STEP_JUMP_SUBSTEPS``) for the "step"
+        split. Generalized-alpha carries the (algorithmic) acceleration across a
+        zero-order-hold jump: the error is first order in the step that follows the jump
+        and proportional to the jump, as if the input had changed about half that step
+        late (docs/fem_plant.md, "Step size and the zero-order-hold jumps"). 1 disables the
+        split; at most ``step_size / (2 min_step)`` (5000 at the default step).
+    jump_split : {"first", "step"}, optional
+        ``"first"``: only the first integrator step after a change is shortened, to
+        ``step_size / k`` (k = ``jump_substeps`` for a full jump, below; 0.125 ms by
+        default); the steps after it grow back under the ``MAX_STEP_GROWTH`` rule.
+        ``"step"``: the first ``step_size`` of integration after a change is taken in k
+        equal pieces (continued into the next calls if the call is shorter), the plant's
+        rule before issue 24. Default: "first",
+        or "step" for a rig with hub Coulomb friction (the stick-slip bristle's 0.27 ms
+        velocity transient must be resolved after a torque jump, or a hub held at 95 % of
+        the breakaway torque slips by two creep bounds, measured); with it the default
+        ``jump_substeps`` is 8, the plant's split before issue 24.
+    jump_scale : pair of float, None or "default"
+        The input jump [v_m, v_p], V, that gets the whole ``jump_substeps``: a jump of
+        ``d`` gets ``k = ceil(jump_substeps * max(|d_m| / s_m, |d_p| / s_p))`` pieces,
+        at least 1 (no split) and at most ``jump_substeps``. None splits every change
+        fully. ``"default"``: (0.1, 0.4) V with the first-step split, 0.2 % of each
+        amplifier's range (jumps below it are the QP's round-off and the MPC's smallest
+        moves, docs/fem_plant.md "Split by the jump's size"), and None with the step split
+        (a stuck hub's bristle needs small torque jumps resolved too: with the scale the
+        imperfections study's friction cases leave a limit cycle or 15 times the residual
+        vibration of a fine reference, measured).
+    jacobian_update_angle : float or None, default 2.5e-3
+        Hub rotation per integrator step, rad, above which a ``SolveSteps`` call computes a
+        Jacobian at every step (Exudyn's ``modifiedNewtonJacUpdatePerStep``, with the
+        relative tolerance times ``PER_STEP_TOLERANCE_FACTOR``); below it Exudyn's
+        modified Newton reuses Jacobians. The rule is decided per call from the hub rate
+        at its start times the call's step. The Jacobian is in absolute coordinates and
+        goes stale as the hub turns: above about 1.25 rad/s at h = 2 ms modified Newton
+        spends four iterations on the old one before taking a new one anyway. 0 takes a
+        Jacobian every step everywhere (slower in the MPC loop); None never.
+    reuse_pattern : bool, default True
+        Let the sparse LU reuse its analysed sparsity pattern (``reuseAnalyzedPattern``):
+        the same results, a third of each factorization saved.
+    reduced_integration : bool, default True
+        Cable2D reduced Gauss integration (``useReducedOrderIntegration = 1``): exact for
+        the linearized beam, so frequencies, static gains and linearization are unchanged;
+        the geometrically nonlinear terms change within the accuracy contract
+        (docs/fem_plant.md, "Solver settings").
     stick_stiffness : float, optional
         Only with hub Coulomb friction: the stick-slip model's bristle stiffness, N m/rad
         (default :func:`fem_plant.system.default_stick_stiffness`, the rig's rigid inertia
@@ -210,6 +302,10 @@ class FemPlant:
     bending_damping : float
         Cable2D bending damping d_b, N m^2 s (of the bare beam's elements; with
         ``rig.film_mechanics`` a layered element gets ``d_b EI_e / EI``, I6).
+    exudyn_module : str
+        Exudyn's compiled module this process runs on, ``"exudynCPPfast"`` or
+        ``"exudynCPP"`` (:mod:`fem_plant.exudyn_module`: the ``FLEXLINK_EXUDYN_FAST``
+        switch).
     """
 
     #: The input and output names, in the order ``step`` takes and returns them (the
@@ -231,8 +327,13 @@ class FemPlant:
         modified_newton: bool = True,
         spectral_radius: float = 0.9,
         max_newton_iterations: int = 25,
-        jump_substeps: int = DEFAULT_JUMP_SUBSTEPS,
+        jump_substeps: int | None = None,
         stick_stiffness: float | None = None,
+        jump_split: str | None = None,
+        jump_scale: Sequence[float] | str | None = "default",
+        jacobian_update_angle: float | None = DEFAULT_JACOBIAN_UPDATE_ANGLE,
+        reuse_pattern: bool = DEFAULT_REUSE_PATTERN,
+        reduced_integration: bool = DEFAULT_REDUCED_INTEGRATION,
     ) -> None:
         # ---- validate everything before Exudyn is touched
         if not isinstance(rig, RigSpec):
@@ -242,6 +343,13 @@ class FemPlant:
         if n_elements < 1:
             raise InputError(f"n_elements must be >= 1, got {n_elements!r}")
         self.node_x = beam_mesh(rig, int(n_elements))  # ValueError below the minimum
+        if jump_split is None:  # the rig's: the stick-slip bristle needs the resolved zone
+            jump_split = "step" if rig.hub.has_coulomb_friction else DEFAULT_JUMP_SPLIT
+        if jump_split not in _JUMP_SPLITS:
+            raise InputError(
+                f"jump_split must be one of {_JUMP_SPLITS} or None, got {jump_split!r}"
+            )
+        self.jump_split = jump_split
         self.step_size = _check_positive_float("step_size", step_size, "s")
         if drive not in _DRIVES:
             raise InputError(f"drive must be one of {_DRIVES}, got {drive!r}")
@@ -274,12 +382,15 @@ class FemPlant:
                 f"max_newton_iterations must be an integer >= 1, got {max_newton_iterations!r}"
             )
         self.rig = rig
+        self.exudyn_module = _EXUDYN_MODULE
         self.n_elements = int(n_elements)
         self.drive = drive
         self.modified_newton = bool(modified_newton)
         self.spectral_radius = float(spectral_radius)
         self.max_newton_iterations = int(max_newton_iterations)
         self.min_step = max(MIN_STEP_RATIO * self.step_size, MIN_STEP_FLOOR)
+        if jump_substeps is None:
+            jump_substeps = DEFAULT_JUMP_SUBSTEPS if jump_split == "first" else STEP_JUMP_SUBSTEPS
         max_split = max(1, math.floor(0.5 * self.step_size / self.min_step))
         if (
             isinstance(jump_substeps, bool)
@@ -290,6 +401,19 @@ class FemPlant:
                 f"jump_substeps must be an integer in [1, {max_split}], got {jump_substeps!r}"
             )
         self.jump_substeps = int(jump_substeps)
+        if isinstance(jump_scale, str) and jump_scale == "default":
+            # The stick-slip bristle also needs small torque jumps resolved: with the step
+            # split every change is split fully (the plant before issue 24).
+            jump_scale = DEFAULT_JUMP_SCALE if jump_split == "first" else None
+        self.jump_scale = _check_jump_scale(jump_scale)
+        if jacobian_update_angle is None:
+            self.jacobian_update_angle = math.inf
+        else:
+            self.jacobian_update_angle = _check_nonnegative_float(
+                "jacobian_update_angle", jacobian_update_angle, "rad"
+            )
+        self.reuse_pattern = _check_bool("reuse_pattern", reuse_pattern)
+        self.reduced_integration = _check_bool("reduced_integration", reduced_integration)
         if stick_stiffness is None:
             self.stick_stiffness = default_stick_stiffness(rig)
         else:
@@ -342,6 +466,7 @@ class FemPlant:
             modified_newton=self.modified_newton,
             spectral_radius=self.spectral_radius,
             max_iterations=self.max_newton_iterations,
+            reuse_pattern=self.reuse_pattern,
         )
         self._solver = exu.MainSolverImplicitSecondOrder()
         idx = self._sys.node_index
@@ -371,6 +496,7 @@ class FemPlant:
             gravity=gravity,
             coulomb_friction=coulomb_friction,
             stick_stiffness=self.stick_stiffness,
+            reduced_integration=self.reduced_integration,
         )
 
     def _initial_angle(self) -> float:
@@ -441,7 +567,9 @@ class FemPlant:
         self._settings.timeIntegration.endTime = self.step_size
         self._solver.InitializeSolver(mbs, self._settings)
         self._loads = (0.0, 0.0)  # the loads the initial accelerations were computed with
-        self._split_left = 0.0  # s of integration still to take in jump_substeps pieces
+        self._split_left = 0.0  # s of integration still to take in post-jump pieces
+        self._zone_pieces = self.jump_substeps  # pieces per step_size in that zone
+        self._per_step_jacobian_steps = 0  # steps taken with a Jacobian every step
         # The last integrator steps, s (MAX_STEP_GROWTH); empty after reset: the solver's
         # initial accelerations are the consistent ones, any first step is safe.
         self._recent_steps: deque[float] = deque(maxlen=STEP_GROWTH_WINDOW)
@@ -500,10 +628,16 @@ class FemPlant:
         v_m = float(u_applied[0]) if self._hub_mode == "free" else 0.0
         v_p = float(u_applied[1])
         if (v_m, v_p) != self._loads and self.jump_substeps > 1:
-            # The input jumped: the next step_size of integration goes in jump_substeps
-            # pieces (the jump error of generalized-alpha scales with the steps after it).
+            # The input jumped: the next step_size of integration goes in pieces (the jump
+            # error of generalized-alpha scales with the steps after it, and with the jump).
             # With amplifier dynamics the command jumped: its output moves fastest now.
-            self._split_left = self.step_size
+            pieces = self._jump_pieces(v_m - self._loads[0], v_p - self._loads[1])
+            if pieces > 1 or self._split_left == 0.0:
+                if self._split_left > 0.0:  # a zone still running keeps its finer pieces
+                    pieces = max(pieces, self._zone_pieces)
+                self._zone_pieces = pieces
+                zone = self.step_size if self.jump_split == "step" else self.step_size / pieces
+                self._split_left = zone if pieces > 1 else 0.0
         self._loads = (v_m, v_p)
 
         t_end = self.time + dt
@@ -521,6 +655,20 @@ class FemPlant:
         self.clip_count += int(clipped)
         self._read_state()
         return np.array([self.signals["v_theta"], self.signals["v_oc"]])
+
+    def _jump_pieces(self, d_m: float, d_p: float) -> int:
+        """Pieces of the post-jump zone for an input jump of [d_m, d_p], V.
+
+        ``jump_substeps`` for every jump without ``jump_scale``; with it, a jump the size
+        of ``jump_scale`` (either channel) or larger gets ``jump_substeps`` pieces and a
+        smaller one ``ceil(jump_substeps * |jump| / jump_scale)`` of the larger channel
+        ratio, at least 1 (no split): the jump error is first order in the step after the
+        jump and proportional to the jump (docs/fem_plant.md, "Split by the jump's size").
+        """
+        if self.jump_scale is None:
+            return self.jump_substeps
+        ratio = max(abs(d_m) / self.jump_scale[0], abs(d_p) / self.jump_scale[1])
+        return int(min(self.jump_substeps, max(1, math.ceil(self.jump_substeps * ratio - 1e-9))))
 
     def _set_loads(self, v_m: float, v_p: float) -> None:
         """Motor torque k_u v_m and the G3 moment pair of v_p (V) for the next solve."""
@@ -562,7 +710,7 @@ class FemPlant:
         after a short call the steps grow in stages of that factor.
         """
         t = self.time
-        piece = self.step_size / self.jump_substeps
+        piece = self.step_size / self._zone_pieces
         zone = min(self._split_left, dt)
         if zone > 0.0 and dt - zone < piece:
             zone = dt  # no sliver of a regular step after the zone
@@ -599,6 +747,21 @@ class FemPlant:
         """Advance Exudyn from ``t_start`` to ``t_end`` (s) in ``n_steps`` equal steps."""
         it = self._solver.it
         h = (t_end - t_start) / n_steps
+        # The Jacobian rule, per SolveSteps call: the Jacobian is in absolute coordinates
+        # and goes stale as the hub turns; above jacobian_update_angle of rotation per step
+        # modified Newton wastes iterations on the old one before it takes a new one anyway,
+        # so take one at every step; below it, reuse works (docs/fem_plant.md, "Jacobian").
+        per_step = abs(float(self._v[self._sys.hub_index + 2])) * h > self.jacobian_update_angle
+        newton = self._solver.newton  # the solver's own copy (InitializeSolver made it)
+        if newton.modifiedNewtonJacUpdatePerStep != per_step:
+            newton.modifiedNewtonJacUpdatePerStep = per_step
+            # A fresh Jacobian converges in about one iteration, so the relative criterion
+            # that modified Newton meets after four leaves a larger Newton error: tighten it.
+            newton.relativeTolerance = self.newton_tolerance * (
+                PER_STEP_TOLERANCE_FACTOR if per_step else 1.0
+            )
+        if per_step:
+            self._per_step_jacobian_steps += n_steps
         it.startTime = t_start
         it.endTime = t_end
         it.currentStepSize = h
@@ -713,12 +876,14 @@ class FemPlant:
         return total
 
     def solver_statistics(self) -> dict[str, int]:
-        """Solver counters since reset: integrator steps, Newton iterations, Jacobians."""
+        """Solver counters since reset: integrator steps, Newton iterations, Jacobians, and
+        the steps taken with a Jacobian at every step (``jacobian_update_angle``)."""
         it = self._solver.it
         return {
             "steps": self._steps_taken,
             "newton_iterations": int(it.newtonStepsCount),
             "jacobians": int(it.newtonJacobiCount),
+            "per_step_jacobian_steps": self._per_step_jacobian_steps,
         }
 
     # ------------------------------------------------------------------ analysis
@@ -772,7 +937,13 @@ class FemPlant:
         key = (hub, with_gravity)
         if key not in self._frequency_cache:
             if not with_gravity:
-                sys_ = build_system(self.rig, self.node_x, hub=hub, coulomb_friction=False)
+                sys_ = build_system(
+                    self.rig,
+                    self.node_x,
+                    hub=hub,
+                    coulomb_friction=False,
+                    reduced_integration=self.reduced_integration,
+                )
                 eig, _ = sys_.mbs.ComputeODE2Eigenvalues()
                 omega = np.sort(np.sqrt(np.abs(np.asarray(eig))))
                 if hub == "free":
@@ -801,6 +972,7 @@ class FemPlant:
             bending_damping=self.bending_damping,
             hub_angle=self._initial_angle(),
             coulomb_friction=False,
+            reduced_integration=self.reduced_integration,
         )
         mbs = sys_.mbs
         for config in (exu.ConfigurationType.Initial, exu.ConfigurationType.Current):
@@ -841,6 +1013,7 @@ class FemPlant:
             outputs=outputs,
             equilibrium=equilibrium,
             hub_angle=self._initial_angle(),
+            reduced_integration=self.reduced_integration,
         )
 
     # ------------------------------------------------------------------ helpers
