@@ -18,10 +18,16 @@ History
     The version of the models, controllers and loop of main at the introduction of the
     version (the results of the six shipped studies of 2026-12-21, re-run identical in every
     non-timing value).
+2 (2026-12-24)
+    The FEM truth's solver settings of issue 24 (docs/fem_plant.md): sparse pattern reuse,
+    a Jacobian every step while the hub turns fast, reduced integration of the cable
+    elements, the fast Exudyn module, the first step after an input jump split by the
+    jump's size. FEM numbers move within the accuracy contract (tip and v_oc within 0.12 %
+    of a converged reference); the reduced process and the controllers are unchanged.
 """
 
 from __future__ import annotations
 
 __all__ = ["MODEL_VERSION"]
 
-MODEL_VERSION = 1
+MODEL_VERSION = 2
