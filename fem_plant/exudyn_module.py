@@ -29,6 +29,7 @@ import contextlib
 import io
 import os
 import sys
+from collections.abc import Mapping
 from types import ModuleType
 
 from fem_plant.errors import InputError
@@ -45,7 +46,7 @@ _TRUE = ("1", "true", "yes", "on")
 _FALSE = ("0", "false", "no", "off")
 
 
-def wants_fast(environ: dict[str, str] | None = None) -> bool:
+def wants_fast(environ: Mapping[str, str] | None = None) -> bool:
     """Whether :data:`FAST_ENVIRONMENT_VARIABLE` asks for the fast module (default yes).
 
     Raises
@@ -53,8 +54,8 @@ def wants_fast(environ: dict[str, str] | None = None) -> bool:
     InputError
         A value other than 1/0, true/false, yes/no, on/off (any case), naming it.
     """
-    environ = os.environ if environ is None else environ
-    raw = environ.get(FAST_ENVIRONMENT_VARIABLE)
+    source: Mapping[str, str] = os.environ if environ is None else environ
+    raw = source.get(FAST_ENVIRONMENT_VARIABLE)
     if raw is None or raw.strip() == "":
         return True
     value = raw.strip().lower()
@@ -81,14 +82,14 @@ def _import_exudyn() -> ModuleType:
         return sys.modules["exudyn"]
     user_chose = hasattr(sys, "exudynFast") or os.environ.get("EXUDYN_MODULE", "").strip() != ""
     if not user_chose:
-        sys.exudynFast = wants_fast()
+        setattr(sys, "exudynFast", wants_fast())  # noqa: B010 - Exudyn reads sys.exudynFast
     printed = io.StringIO()
     try:
         with contextlib.redirect_stdout(printed):
             import exudyn
     finally:
         if not user_chose:
-            del sys.exudynFast
+            delattr(sys, "exudynFast")
     for line in printed.getvalue().splitlines():
         if line.strip() not in _FAST_NOTICES:
             print(line)

@@ -151,7 +151,8 @@ def _check_jump_scale(value: object) -> tuple[float, float] | None:
                          f"got {value!r}")
     if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray) or len(value) != 2:
         raise InputError(f"jump_scale must be None or a pair [v_m, v_p] in V, got {value!r}")
-    return tuple(_check_positive_float(f"jump_scale[{i}]", v, "V") for i, v in enumerate(value))
+    v_m, v_p = (_check_positive_float(f"jump_scale[{i}]", v, "V") for i, v in enumerate(value))
+    return v_m, v_p
 
 
 class FemPlant:
@@ -693,7 +694,10 @@ class FemPlant:
         dynamics", for the measured error).
         """
         response = self.amplifier.response(self.u, command)
-        self._amplifier_loads.set(self.time, response.parameters())
+        loads = self._amplifier_loads
+        if loads is None:  # pragma: no cover - built whenever the amplifiers have dynamics
+            raise RunError("amplifier loads missing: the plant was built without dynamics")
+        loads.set(self.time, response.parameters())
         for t0, t1, n_steps in self._plan(dt):
             self._advance(t0, t1, n_steps)
         return np.array(response(dt))

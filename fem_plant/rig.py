@@ -535,7 +535,7 @@ class RigSpec:
             )
 
     @staticmethod
-    def _record_types() -> dict[str, type]:
+    def _record_types() -> dict[str, type[_Record]]:
         return {
             "beam": BeamSpec,
             "hub": HubSpec,

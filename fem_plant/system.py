@@ -13,6 +13,7 @@ from fem_plant.exudyn_module import exu
 # isort: split
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from exudyn.itemInterface import (
@@ -127,8 +128,8 @@ class BeamSystem:
         Whether the system carries the rig's gravity loads.
     """
 
-    container: exu.SystemContainer
-    mbs: exu.MainSystem
+    container: Any  # exu.SystemContainer
+    mbs: Any  # exu.MainSystem
     node_x: np.ndarray
     lengths: np.ndarray
     hub_index: int
@@ -166,7 +167,7 @@ def default_stick_stiffness(rig: RigSpec) -> float:
 
 
 def _add_coulomb_friction(
-    mbs: exu.MainSystem, rig: RigSpec, markers: list[int], stick_stiffness: float
+    mbs: Any, rig: RigSpec, markers: list[int], stick_stiffness: float
 ) -> int:
     """Hub Coulomb friction (docs/modeling.md I4): Exudyn's bristle stick-slip model.
 
@@ -198,7 +199,7 @@ def _add_coulomb_friction(
 
 
 def _add_gravity(
-    mbs: exu.MainSystem, rig: RigSpec, elements: list[int], tip_mass_node: int | None
+    mbs: Any, rig: RigSpec, elements: list[int], tip_mass_node: int | None
 ) -> None:
     """Gravity in the plane of motion (docs/modeling.md I5): ``rig.gravity_vector``.
 
@@ -250,7 +251,7 @@ class AmplifierLoads:
             channel.append(v)
         mbs = sys_.mbs
 
-        def output(v: dict, t: object) -> object:
+        def output(v: dict, t: Any) -> Any:
             tau = t - t0
             ramp = v["a0"] + v["rate"] * tau
             settle = v["c"] - v["es"] * esym.exp(-esym.max(tau - v["ts"], 0.0) * v["k"])
@@ -267,7 +268,9 @@ class AmplifierLoads:
 
             return moment
 
-        loads = [(sys_.motor_load, motor)]
+        loads: list[tuple[int, Callable[[object, object, object], list]]] = [
+            (sys_.motor_load, motor)
+        ]
         for load, _, per_volt in sys_.actuator_loads:  # G3 pair(s), N m/V (I6: per section)
             loads.append((load, piezo_moment(per_volt)))
         self._functions = []  # keep the symbolic functions alive with the system
@@ -546,7 +549,7 @@ def simulation_settings(
     spectral_radius: float,
     max_iterations: int,
     reuse_pattern: bool = False,
-) -> exu.SimulationSettings:
+) -> Any:  # exu.SimulationSettings
     """Exudyn settings for the plant: generalized-alpha, fixed step, nothing written to disk.
 
     Parameters

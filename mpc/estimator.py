@@ -191,8 +191,22 @@ class KalmanEstimator:
             "output_scale", 1.0 if output_scale is None else output_scale, ny, positive=True
         )
 
-        def std(name: str, value: ArrayLike | None, default: FloatArray, size: int, **kw: bool):
-            return as_vector(name, default if value is None else value, size, **kw)
+        def std(
+            name: str,
+            value: ArrayLike | None,
+            default: FloatArray,
+            size: int,
+            *,
+            nonnegative: bool = False,
+            positive: bool = False,
+        ) -> FloatArray:
+            return as_vector(
+                name,
+                default if value is None else value,
+                size,
+                nonnegative=nonnegative,
+                positive=positive,
+            )
 
         sig_y = std(
             "measurement_noise_std",
@@ -276,8 +290,8 @@ class KalmanEstimator:
         self.A = frozen(Aa)
         self.B = frozen(Ba)
         self.C = frozen(Ca)
-        self.gain = frozen(M)  #: (n_a, ny) filter gain M
-        self.P = frozen(P)  #: (n_a, n_a) steady-state prior covariance
+        self.gain = frozen(np.asarray(M, dtype=float))  #: (n_a, ny) filter gain M
+        self.P = frozen(np.asarray(P, dtype=float))  #: (n_a, n_a) steady-state prior covariance
         self.output_disturbances = tuple(out_idx)
         self.input_disturbances = tuple(in_idx)
         self.state_names = (

@@ -112,9 +112,24 @@ class MPCProblem:
         set_(self, "p", p)
         set_(self, "m", m)
 
-        def vec(name: str, default: float, size: int, **kw: bool) -> FloatArray:
+        def vec(
+            name: str,
+            default: float,
+            size: int,
+            *,
+            allow_inf: bool = False,
+            nonnegative: bool = False,
+            positive: bool = False,
+        ) -> FloatArray:
             value = getattr(self, name)
-            return as_vector(name, default if value is None else value, size, **kw)
+            return as_vector(
+                name,
+                default if value is None else value,
+                size,
+                allow_inf=allow_inf,
+                nonnegative=nonnegative,
+                positive=positive,
+            )
 
         set_(
             self,

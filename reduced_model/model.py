@@ -151,9 +151,9 @@ class AssumedModesModel:
         self.modes: ClampedFreeModes | SteppedModes
         if layered and basis == "own":
             self.modes = SteppedModes(
-                [seg.length for seg in sections],
-                [seg.bending_stiffness for seg in sections],
-                [seg.mass_per_length for seg in sections],
+                np.array([seg.length for seg in sections]),
+                np.array([seg.bending_stiffness for seg in sections]),
+                np.array([seg.mass_per_length for seg in sections]),
                 self.n_modes,
             )
         else:
@@ -201,11 +201,12 @@ class AssumedModesModel:
             key = "coupling" if self.coupling == "exact" else "coupling_paper"
             coupling, m_qq = self._layers[key], self._layers["mass"]
         else:
+            uniform = self._uniform_modes()
             if self.coupling == "exact":
-                coupling = rho_a * (r * modes.integral + modes.first_moment)  # E1
+                coupling = rho_a * (r * uniform.integral + uniform.first_moment)  # E1
             else:
-                coupling = rho_a * modes.integral  # the printed term, kept for study (E1)
-            m_qq = np.diag(rho_a * modes.norm)
+                coupling = rho_a * uniform.integral  # the printed term, kept for study (E1)
+            m_qq = np.diag(rho_a * uniform.norm)
         coupling = coupling + rig.tip_mass * (r + length) * tip
         m[0, 1:] = coupling
         m[1:, 0] = coupling
@@ -241,8 +242,16 @@ class AssumedModesModel:
         if self._layers is not None:  # layered film segments (I6): by quadrature
             k[1:, 1:] = self._layers["stiffness"]
         else:
-            k[1:, 1:] = np.diag(self.rig.beam.bending_stiffness * self.modes.curvature_norm)
+            curvature = self._uniform_modes().curvature_norm
+            k[1:, 1:] = np.diag(self.rig.beam.bending_stiffness * curvature)
         return k
+
+    def _uniform_modes(self) -> ClampedFreeModes:
+        """The modes of a uniform beam (no layered segments): the closed-form cantilever
+        modes, whose integrals are closed forms too."""
+        if not isinstance(self.modes, ClampedFreeModes):  # pragma: no cover - by construction
+            raise TypeError("the closed-form integrals need the uniform beam's modes")
+        return self.modes
 
     def _layered_matrices(self) -> dict[str, np.ndarray]:
         """M_qq, K_qq and the hub coupling of a beam with layered film segments (I6).
