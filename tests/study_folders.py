@@ -22,23 +22,22 @@ from studies.mismatch import MODEL_VERSION, StudySpec, evaluation_key, run_case
 FABRICATED = 0
 
 
-def _study_json(spec: StudySpec, old_format: bool) -> dict[str, Any]:
+def _study_json(spec: StudySpec, old_format: bool, ids_listed: bool = True) -> dict[str, Any]:
+    """study.json as the runner writes it (``ids_listed``: with the case ids, as from this
+    version on; without them, as the previous version wrote it), or in the earliest layout
+    (``old_format``: a ``cases`` map and no format)."""
     cases = spec.cases()
-    data: dict[str, Any] = {
+    if not old_format:
+        return spec.study_json([c.case_id for c in cases] if ids_listed else None)
+    return {
         "name": spec.name,
         "description": spec.description,
         "base": spec.base.to_dict(),
         "grid": spec.grid,
         "monte_carlo": spec.monte_carlo,
         "metrics": list(spec.metrics),
+        "cases": {c.case_id: c.label for c in cases},
     }
-    if old_format:
-        data["cases"] = {c.case_id: c.label for c in cases}
-    else:
-        data = {"format": "flexlink-mpc study v2", **data}
-        data["varied_keys"] = spec.varied_keys
-        data["n_cases"] = len({c.case_id for c in cases})
-    return data
 
 
 def _write(out: Path, result: dict[str, Any]) -> None:
@@ -88,10 +87,13 @@ def fabricated_folder(
     status: Callable[[dict[str, Any]], str] = lambda v: "ok",
     *,
     old_format: bool = False,
+    ids_listed: bool = True,
 ) -> Path:
-    """Case files for every case of ``spec`` from formulas of its variation (nominal: {})."""
+    """Case files for every case of ``spec`` from formulas of its variation (nominal: {});
+    ``old_format`` and ``ids_listed``: study.json's layout (see :func:`_study_json`)."""
     (out / "cases").mkdir(parents=True, exist_ok=True)
-    (out / "study.json").write_text(json.dumps(_study_json(spec, old_format), indent=1))
+    text = json.dumps(_study_json(spec, old_format, ids_listed), indent=1)
+    (out / "study.json").write_text(text)
     done: set[str] = set()
     for case in spec.cases():
         if case.case_id in done:

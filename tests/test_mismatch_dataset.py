@@ -270,6 +270,46 @@ def test_case_files_of_another_definition_of_the_study_are_left_out(study, tmp_p
     assert sorted(again.attrs["skipped"]) == ["aaaaaaaaaaa1.json", "aaaaaaaaaaa2.json"]
 
 
+def test_membership_is_by_the_studys_case_ids(study, tmp_path):
+    """study.json lists the study's case ids (the runner writes them after its scan): a
+    case file whose id is not listed is no row, even with the nominal's very configuration
+    (a copy from another results folder), and the order is the listed one."""
+    listed = read_study(study)
+    assert listed["ids_listed"] and listed["case_order"][0] == load_results(study).case_id[0]
+    out = tmp_path / "copied"
+    shutil.copytree(study, out)
+    table = load_results(out)
+    nominal = _case_files(out)[table.loc[0, "case_id"]]
+    copy = dict(nominal, case_id="bbbbbbbbbbb1")
+    (out / "cases" / "bbbbbbbbbbb1.json").write_text(json.dumps(copy))
+    with pytest.warns(SkippedCaseWarning, match=r"bbbbbbbbbbb1.json: skipped"):
+        again = load_results(out)
+    pd.testing.assert_frame_equal(again, table)
+    assert again["case_id"].tolist() == list(dict.fromkeys(listed["case_order"]))
+
+
+def test_membership_without_case_ids_across_plant_kinds(tmp_path):
+    """Results of the previous version (study.json without case ids) fall back to the
+    configuration rule. A grid over the plant kind from a FEM base (the shipped
+    manoeuvre_speed study's shape): the reduced rows have process_modes, which the base
+    lacks, and lack fem_elements, which it has; neither makes them foreign (they did,
+    leaving 4 of its 8 cases out of the table, before this rule)."""
+    spec = study_from_dict(
+        {"name": "kinds", "plant": "fem", "manoeuvre": {"duration": 1.0},
+         "grid": {"manoeuvre.move_time": [0.3, 0.5], "plant": ["reduced", "fem"]}}
+    )  # fmt: skip
+    out = fabricated_folder(spec, tmp_path / "kinds", lambda v: full_metrics(), ids_listed=False)
+    assert not read_study(out)["ids_listed"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        table = load_results(out)
+    assert len(table) == len({c.case_id for c in spec.cases()}) == 5
+    assert table.nominal.tolist() == [True, False, False, False, False]
+    assert set(table["plant"]) == {"reduced", "fem"}
+    assert table.loc[table.plant == "reduced", "fem_elements"].isna().all()
+    assert table.loc[table.plant == "fem", "process_modes"].isna().all()
+
+
 def test_results_of_before_the_saved_trajectories_load(tmp_path):
     """The earlier layout: study.json with a 'cases' map and no format; case files without
     'variation' and 'trajectory'. Chosen: they are read as they are (no migration); the

@@ -230,6 +230,7 @@ def test_every_case_saves_its_trajectory_beside_its_result(tmp_path) -> None:
     study = json.loads((out / "study.json").read_text())
     assert study["format"] == "flexlink-mpc study v2" and study["n_cases"] == 5
     assert study["varied_keys"] == list(TINY["grid"]) and "cases" not in study
+    assert study["case_ids"] == [c.case_id for c in spec.iter_cases()]  # the membership
     for record in results:
         stored = json.loads((out / "cases" / f"{record['case_id']}.json").read_text())
         assert set(stored) == RECORD_KEYS and stored["trajectory"] == f"{record['case_id']}.npz"

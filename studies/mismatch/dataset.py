@@ -78,8 +78,9 @@ __all__ = [
 
 TABLE_FILE = "results.parquet"
 CSV_FILE = "cases.csv"
-#: Bumped whenever the table's columns or dtypes change: older parquet files are re-read.
-_TABLE_VERSION = "flexlink-mpc results table v1"
+#: Bumped whenever the table's columns, dtypes or membership rule change: older parquet
+#: files are re-read (v2: model_version and evaluation columns, membership by case id).
+_TABLE_VERSION = "flexlink-mpc results table v2"
 _META_KEY = b"flexlink_mpc"
 _ERRORS_PREFIX = "predictor.errors."
 
@@ -105,7 +106,7 @@ def read_study(results_dir: str | Path) -> dict[str, Any]:
         value; ``{}`` for none), ``monte_carlo`` (``{}`` for none), ``metrics`` (the
         report's metrics), ``varied_keys`` (grid keys first), ``n_cases`` (distinct
         cases of the study; None if unknown) and ``case_order`` (case ids in the study's
-        order, or None).
+        order, the nominal first: study.json's ``case_ids``; or None).
 
     Raises
     ------
@@ -130,7 +131,7 @@ def read_study(results_dir: str | Path) -> dict[str, Any]:
     varied = data.get("varied_keys")
     if varied is None:
         varied = [*grid, *mc.get("distributions", {})]
-    cases = data.get("cases")
+    cases = data.get("case_ids", data.get("cases"))  # "cases": the earlier map
     order = list(cases) if isinstance(cases, dict | list) else None
     n_cases = data.get("n_cases")
     if n_cases is None and order is not None:
@@ -146,6 +147,7 @@ def read_study(results_dir: str | Path) -> dict[str, Any]:
         "varied_keys": list(varied),
         "n_cases": n_cases,
         "case_order": order,
+        "ids_listed": "case_ids" in data,
     }
 
 
@@ -449,17 +451,25 @@ def _with_parts(frame: pd.DataFrame, study: dict[str, Any]) -> pd.DataFrame:
 def _membership(
     frame: pd.DataFrame, config_keys: list[str], base: dict[str, Any], study: dict[str, Any]
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(nominal, foreign) per row. Nominal: labelled so, or the base's configuration.
-    Foreign (a case of another definition of the study): a key that does not vary differs
-    from the base, or a grid key has a value its grid does not list (the nominal apart). A
-    key a row does not have (a setting of another kind: the MPC's horizon on a PI row) is
-    not a difference."""
+    """(nominal, foreign) per row.
+
+    With the study's case ids (study.json's ``case_ids``, written by the runner):
+    membership is by id, the nominal is the first. Without them (results of earlier
+    versions): nominal, labelled so or the base's configuration; foreign (a case of another
+    definition of the study), a key that does not vary differs from the base, or a grid key
+    has a value its grid does not list (the nominal apart); a key the row or the base does
+    not have (a setting of another kind: the MPC's horizon on a PI row) is no difference.
+    """
+    ids = study.get("case_order")
+    if study.get("ids_listed") and ids:
+        cid = frame["case_id"].astype(str)
+        return (cid == ids[0]).to_numpy(dtype=bool), ~cid.isin(set(ids)).to_numpy(dtype=bool)
     same = np.ones(len(frame), dtype=bool)
     fixed_same = np.ones(len(frame), dtype=bool)
     for key in config_keys:
         value = base.get(key)
         column = frame[key]
-        absent = column.isna().to_numpy(dtype=bool)
+        absent = column.isna().to_numpy(dtype=bool) | (key not in base)
         equal = (column.isna() if value is None else (column == value).fillna(False)).to_numpy(
             dtype=bool
         )
@@ -476,7 +486,8 @@ def _membership(
 
 
 def _order(frame: pd.DataFrame, records: list[dict[str, Any]], study: dict[str, Any]) -> list[int]:
-    """Nominal first, then the study's order: stored indices, the case map, or the grid."""
+    """Nominal first, then the study's order: its case ids, stored indices, the case map
+    (earlier results), or the grid."""
     nominal = frame["nominal"].to_numpy(dtype=bool, na_value=False)
     position = {cid: i for i, cid in reversed(list(enumerate(study.get("case_order") or [])))}
     grid = [
@@ -486,13 +497,18 @@ def _order(frame: pd.DataFrame, records: list[dict[str, Any]], study: dict[str, 
         )
         for key, values in study["grid"].items()
     ]
+    listed = bool(study.get("ids_listed"))
     keys = []
     for i, record in enumerate(records):
-        if isinstance(record.get("index"), int):
-            rest: tuple[Any, ...] = (record["index"],)
+        # tier 0: the study's own list, then the stored index; tier 1: the grid's order
+        # (the tier first, so keys of unlike lengths never meet)
+        if listed and record["case_id"] in position:
+            rest: tuple[Any, ...] = (0, position[record["case_id"]])
+        elif isinstance(record.get("index"), int):
+            rest = (0, record["index"])
         elif record["case_id"] in position:
-            rest = (position[record["case_id"]],)
+            rest = (0, position[record["case_id"]])
         else:
-            rest = tuple(where.get(column[i], math.inf) for column, where in grid)
+            rest = (1, *(where.get(column[i], math.inf) for column, where in grid))
         keys.append((not nominal[i], *rest, record["case_id"]))
     return sorted(range(len(records)), key=keys.__getitem__)

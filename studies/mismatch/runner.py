@@ -169,6 +169,7 @@ def _trajectory_problem(npz: Path, case_id: str) -> str | None:
 
 @dataclass
 class _Scan:
+    ids: list[str]
     todo: set[int]
     reevaluate: list[tuple[int, Case, dict[str, Any]]]
     counts: dict[str, int]
@@ -184,11 +185,10 @@ def _scan(
     """Which cases need simulating, which re-evaluating (one pass over the study, one read
     per file)."""
     existing = {e.name for e in os.scandir(cases_dir) if e.name.endswith(".json")}
-    scan = _Scan(set(), [], {s: 0 for s in STATUSES}, 0, 0, [], 0)
+    scan = _Scan([], set(), [], {s: 0 for s in STATUSES}, 0, 0, [], 0)
     evaluation = evaluation_key()
-    ids: set[str] = set()
     for index, case in enumerate(spec.iter_cases()):
-        ids.add(case.case_id)
+        scan.ids.append(case.case_id)
         name = f"{case.case_id}.json"
         if name in existing:
             record, problem = read_case_file(cases_dir / name, case.case_id)
@@ -214,6 +214,7 @@ def _scan(
                 continue
             # else: no saved trajectory to evaluate again: simulated again
         scan.todo.add(index)
+    ids = set(scan.ids)
     scan.foreign = sum(1 for name in existing if name[: -len(".json")] not in ids)
     return scan
 
@@ -539,8 +540,9 @@ def run_study(
         cases_dir = prepare_folder(out / "cases", "out_dir")
         for stale in cases_dir.glob(".*.tmp"):  # partial writes of a killed run
             stale.unlink(missing_ok=True)
-        write_atomic(out / "study.json", json.dumps(spec.study_json(), indent=1))
         scan = _scan(spec, cases_dir, retry_failed, reevaluate)
+        text = json.dumps(spec.study_json(scan.ids), indent=1)
+        write_atomic(out / "study.json", text)
         for name, problem in scan.bad:
             notes.write(f"warning: {cases_dir / name} {problem}; recomputing the case")
         if scan.foreign:

@@ -328,9 +328,10 @@ class StudySpec:
         """:meth:`iter_cases` as a list (for small studies; the runner iterates lazily)."""
         return list(self.iter_cases())
 
-    def study_json(self) -> dict[str, Any]:
-        """The content of ``<out>/study.json`` (no per-case list: see :meth:`iter_cases`)."""
-        return {
+    def study_json(self, case_ids: list[str] | None = None) -> dict[str, Any]:
+        """The content of ``<out>/study.json``: the study, and ``case_ids`` (its cases in
+        order, the nominal first; the runner lists them, the results table's membership)."""
+        out = {
             "format": STUDY_FORMAT,
             "name": self.name,
             "description": self.description,
@@ -342,6 +343,9 @@ class StudySpec:
             "varied_keys": self.varied_keys,
             "n_cases": self.n_cases,
         }
+        if case_ids is not None:
+            out["case_ids"] = list(case_ids)
+        return out
 
 
 def _short(value: Any) -> str:
