@@ -30,6 +30,7 @@ from fem_plant.system import (
     simulation_settings,
 )
 from fem_plant.tolerances import newton_absolute_tolerance as _rig_absolute_tolerance
+from mpc.validation import is_integer, is_real
 
 __all__ = [
     "DEFAULT_JACOBIAN_UPDATE_ANGLE",
@@ -120,7 +121,7 @@ _UNSTABLE_EIGENVALUE = 1e-3
 
 
 def _check_positive_float(name: str, value: object, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+    if not is_real(value):
         raise InputError(f"{name} must be a real number in {unit}, got {value!r}")
     value = float(value)
     if not math.isfinite(value) or value <= 0.0:
@@ -129,7 +130,7 @@ def _check_positive_float(name: str, value: object, unit: str) -> float:
 
 
 def _check_nonnegative_float(name: str, value: object, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+    if not is_real(value):
         raise InputError(f"{name} must be a real number in {unit}, got {value!r}")
     value = float(value)
     if math.isnan(value) or value < 0.0:
@@ -339,7 +340,7 @@ class FemPlant:
         # ---- validate everything before Exudyn is touched
         if not isinstance(rig, RigSpec):
             raise InputTypeError(f"rig must be a RigSpec, got {type(rig).__name__}")
-        if isinstance(n_elements, bool) or not isinstance(n_elements, int | np.integer):
+        if not is_integer(n_elements):
             raise InputError(f"n_elements must be an integer >= 1, got {n_elements!r}")
         if n_elements < 1:
             raise InputError(f"n_elements must be >= 1, got {n_elements!r}")
@@ -361,7 +362,7 @@ class FemPlant:
         if hub_rate is not None and not callable(hub_angle):
             raise InputError("hub_rate needs a callable hub_angle")
         if hub_angle is not None and not callable(hub_angle):
-            if isinstance(hub_angle, bool) or not isinstance(hub_angle, int | float):
+            if not is_real(hub_angle):
                 raise InputError(f"hub_angle must be callable or a number (rad), got {hub_angle!r}")
             if not math.isfinite(float(hub_angle)):
                 raise InputError(f"hub_angle must be finite, got {hub_angle!r}")
@@ -529,7 +530,7 @@ class FemPlant:
         :attr:`holding_torque`. With Coulomb friction the hub starts stuck at its initial
         angle.
         """
-        if isinstance(tip_force, bool) or not isinstance(tip_force, int | float):
+        if not is_real(tip_force):
             raise InputError(f"tip_force must be a real number (N), got {tip_force!r}")
         if not math.isfinite(float(tip_force)):
             raise InputError(f"tip_force must be finite, got {tip_force!r}")
@@ -848,7 +849,7 @@ class FemPlant:
         ndarray, shape (n_elements * points_per_element + 1, 2)
             x, y from root to tip, m.
         """
-        if isinstance(points_per_element, bool) or not isinstance(points_per_element, int):
+        if not is_integer(points_per_element):
             raise InputError(f"points_per_element must be an integer, got {points_per_element!r}")
         if points_per_element < 1:
             raise InputError(f"points_per_element must be >= 1, got {points_per_element!r}")
@@ -928,7 +929,7 @@ class FemPlant:
         """
         if hub not in _HUB_BC:
             raise InputError(f"hub must be one of {_HUB_BC}, got {hub!r}")
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        if not is_integer(n) or n < 1:
             raise InputError(f"n must be an integer >= 1, got {n!r}")
         omega = self._frequencies(hub, gravity=True)
         if n > len(omega):

@@ -46,6 +46,7 @@ def limit_blas_threads(threads: int = 1) -> dict[str, str]:
     fem_plant.errors.InputError
         Naming ``threads`` if it is not a positive integer.
     """
+    # not mpc.validation.is_integer: it imports numpy, which must come after the variables
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         from fem_plant.errors import InputError
 

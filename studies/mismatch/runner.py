@@ -55,6 +55,7 @@ from pathlib import Path
 from typing import Any, TextIO, overload
 
 from fem_plant.errors import InputError, RunError
+from mpc.validation import check_integer, check_positive_or_inf
 from studies.mismatch.case import (
     MODEL_VERSION,
     STATUSES,
@@ -454,13 +455,10 @@ class _Stop:
 
 
 def _check_options(workers: Any, connect_timeout: Any, worker_timeout: Any) -> None:
-    if workers is not None and (
-        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
-    ):
-        raise InputError(f"workers: must be an integer >= 1, got {workers!r}")
+    if workers is not None:
+        check_integer("workers", workers, minimum=1)
     for name, value in (("connect_timeout", connect_timeout), ("worker_timeout", worker_timeout)):
-        if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
-            raise InputError(f"{name}: must be a positive time in s, got {value!r}")
+        check_positive_or_inf(name, value, unit="s")  # inf: wait without limit
 
 
 def run_study(

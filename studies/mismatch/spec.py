@@ -599,9 +599,7 @@ def _import_kinds(modules: Any) -> None:
 
 
 def _check_max_cases(max_cases: Any) -> int:
-    if isinstance(max_cases, bool) or not isinstance(max_cases, int) or max_cases < 1:
-        raise InputError(f"max_cases: must be an integer >= 1, got {max_cases!r}")
-    return max_cases
+    return check_integer("max_cases", max_cases, minimum=1)
 
 
 def study_from_dict(
@@ -672,8 +670,8 @@ def study_from_dict(
     if not isinstance(mc, dict):
         raise InputTypeError(f"monte_carlo: must be a table, got {mc!r}")
     n_mc = mc.get("n_cases")
-    if mc and (isinstance(n_mc, bool) or not isinstance(n_mc, int) or n_mc < 1):
-        raise InputError(f"monte_carlo.n_cases: must be an integer >= 1, got {n_mc!r}")
+    if mc:
+        check_integer("monte_carlo.n_cases", n_mc, minimum=1)
     raw_sweep = data.get("sweep", {})
     if not isinstance(raw_sweep, dict):
         raise InputTypeError(

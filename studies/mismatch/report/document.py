@@ -16,6 +16,7 @@ from typing import Any
 
 import pandas as pd
 
+from mpc.validation import is_real
 from studies.metrics import METRICS
 from studies.mismatch.dataset import STATUSES, read_study, write_tables
 from studies.mismatch.report.analysis import (
@@ -52,7 +53,7 @@ def _metric_text(row: pd.Series, metric: str) -> str:
     value = row[metric]
     if pd.isna(value) and row["status"] == "failed":
         return ""
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    if not is_real(value):
         return fmt(value)
     return fmt(float(value) * metric_label(metric)[2])
 
