@@ -16,6 +16,7 @@ import re
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -361,6 +362,22 @@ def test_monte_carlo_ranking_by_spearman(tmp_path):
     assert st.spearman_rho > 0.9
     # Fitted over the ok cases: settling time = 1 + 2 * EI error, i.e. 0.02 s per %.
     assert st.linear_slope == pytest.approx(2.0 / 100.0, rel=0.05)
+
+
+def test_spearman_of_a_key_no_draw_varies_is_undefined_without_warnings():
+    """A key the sweeps vary but the draws leave at its base, inf (a slew rate), is the
+    same in every draw: no correlation (NaN), and no numpy or SciPy warning (the
+    imperfections report printed 24 of them: np.ptp of inf values is NaN)."""
+    from studies.mismatch.report.analysis import _spearman
+
+    y = np.array([1.0, 3.0, np.inf, 2.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for x in (np.full(4, np.inf), np.full(4, 2.0)):
+            rho, p = _spearman(x, y)
+            assert math.isnan(rho) and math.isnan(p)
+        rho, _ = _spearman(np.array([1.0, 2.0, 4.0, 3.0]), y)
+    assert rho == pytest.approx(0.8)  # ranks (1, 2, 4, 3) vs (1, 3, 4, 2)
 
 
 def test_monte_carlo_report(tmp_path):

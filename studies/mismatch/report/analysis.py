@@ -242,7 +242,9 @@ def _rank_one_at_a_time(
 
 
 def _spearman(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
-    if len(x) < 3 or np.ptp(x) == 0 or np.all(y == y[0]):
+    # constant: no correlation (equality, not np.ptp: a key at inf in every draw, such as
+    # a slew rate the sweeps vary and the draws do not, has an undefined range)
+    if len(x) < 3 or np.all(x == x[0]) or np.all(y == y[0]):
         return math.nan, math.nan
     result = spearmanr(x, y)
     return float(result.statistic), float(result.pvalue)
