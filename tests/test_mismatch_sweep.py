@@ -200,9 +200,22 @@ def test_the_table_says_which_axis_a_case_belongs_to(folder) -> None:
     assert delays.to_dict() == {"mpc": [0.005, 0.01], "pi": [0.005, 0.01]}
 
 
-def test_the_report_has_the_sweep_sections(folder) -> None:
+def test_the_report_has_the_sweep_sections(folder, monkeypatch) -> None:
     _, out = folder
+    import studies.mismatch.report.figures as figures
+
+    titles: list[str] = []
+    draw = figures.runs_figure
+
+    def runs_figure(runs, path, by):
+        titles.append(by)
+        draw(runs, path, by)
+
+    monkeypatch.setattr(figures, "runs_figure", runs_figure)
     report = write_report(out, recording=False).read_text()
+    # best and worst chosen by the residual oscillation, and the figure says so
+    assert "the smallest and the largest residual oscillation" in report
+    assert titles == ["residual oscillation"]
     for section in ("## Headline", "## One imperfection at a time",
                     "### First degrading and failing levels", "## All together: Monte Carlo",
                     "## Cases"):  # fmt: skip

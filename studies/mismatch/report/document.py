@@ -224,12 +224,14 @@ def _summary_cases(
     """The best and worst ok cases by ``metric`` (default the first ranked one) and the
     nominal, as role -> (label, row), and their summary figure and recording
     (:func:`summary_runs`)."""
-    best, worst = best_and_worst(table, ranked_metrics()[0] if metric is None else metric)
+    metric = ranked_metrics()[0] if metric is None else metric
+    best, worst = best_and_worst(table, metric)
     nominal = table[table.nominal.astype(bool) & (table.status != "failed")]
     roles = {role: (pretty(row, params), row) for role, row in (
         ("best", best), ("nominal", nominal.iloc[0] if len(nominal) else None), ("worst", worst)
     ) if row is not None}  # fmt: skip
-    return roles, summary_runs(roles, out, out / "figures" / "summary_runs.png", recording)
+    figure = out / "figures" / "summary_runs.png"
+    return roles, summary_runs(roles, out, figure, recording, by=metric_label(metric)[0])
 
 
 def _roles_table(

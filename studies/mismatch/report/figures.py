@@ -196,8 +196,11 @@ def heatmap_figure(
     fig.savefig(path, dpi=110)
 
 
-def runs_figure(runs: Mapping[str, tuple[str, Trajectory]], path: Path) -> None:
-    """Hub angle, tip deflection, v_m and v_p of ``runs`` (role -> (case label, run))."""
+def runs_figure(
+    runs: Mapping[str, tuple[str, Trajectory]], path: Path, by: str = "residual vibration"
+) -> None:
+    """Hub angle, tip deflection, v_m and v_p of ``runs`` (role -> (case label, run)); ``by``
+    names the metric best and worst were chosen by (the title's)."""
     fig, axes = _figure(4, height=1.9)
     series = (
         ("theta", math.degrees(1.0), "hub angle θ (deg)"),
@@ -217,5 +220,5 @@ def runs_figure(runs: Mapping[str, tuple[str, Trajectory]], path: Path) -> None:
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time t (s)")
     axes[0].legend(fontsize=7)
-    fig.suptitle("best, nominal and worst cases (by residual vibration)")
+    fig.suptitle(f"best, nominal and worst cases (by {by})")
     fig.savefig(path, dpi=110)

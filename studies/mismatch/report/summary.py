@@ -45,6 +45,7 @@ def summary_runs(
     results_dir: Path,
     figure: Path,
     recording: bool,
+    by: str = "residual vibration",
 ) -> dict[str, Any]:
     """Draw ``figure`` (and ``summary.rrd`` if ``recording``) from the saved trajectories.
 
@@ -58,6 +59,8 @@ def summary_runs(
         Where to write the time-history figure.
     recording : bool
         Also write ``results_dir / "summary.rrd"`` (:func:`studies.recording.write_recording`).
+    by : str
+        The metric best and worst were chosen by, as the figure's title names it.
 
     Returns
     -------
@@ -101,7 +104,7 @@ def summary_runs(
     runs = {role: runs[role] for role in roles if role in runs}  # in the roles' order
     if not runs:
         return info
-    runs_figure(runs, figure)
+    runs_figure(runs, figure, by)
     info["figure"] = figure
     if not recording:
         return info
