@@ -4,7 +4,7 @@ study file, and the report, the table and the recording name it from its entry.
 References: the LQR kind (studies/kinds/lqr.py) is one module; nothing else in the project
 names it, so every name a report prints for it must come from its entry. And a kind of the
 user's own (a module outside the project, named in a study file's ``imports``) runs the
-same way, in worker processes too.
+same way, in worker processes too, as does a metric of the user's own.
 """
 
 from __future__ import annotations
@@ -12,9 +12,12 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fem_plant.errors import InputError
+from studies import Trajectory
+from studies.metrics import METRICS
 from studies.mismatch import load_results, load_study, run_study
 from studies.mismatch.report import write_report
 from studies.recording._runs import RunInfo
@@ -141,6 +144,45 @@ def test_a_kind_of_ones_own_runs_from_a_study_file(tmp_path, monkeypatch) -> Non
             load_study(bad)
     finally:
         CONTROLLERS.remove("user_p")
+
+
+USER_METRIC = '''
+"""A user's metric, registered on import: the hub's error at the end of the run."""
+from studies.metrics import metric
+
+
+@metric("final_hub_error_rad", "rad", "final hub error")
+def final_hub_error(c):
+    return float(c.traj.theta[-1] - c.set_point)
+'''
+
+
+def test_a_metric_of_ones_own_is_computed_tabled_and_reported(tmp_path, monkeypatch) -> None:
+    """A module named in ``imports`` registers a metric: every case gets it (evaluated in
+    the writing process, from the trajectory), the table has its column, the report shows
+    it with its label and unit; the value is the trajectory's (an independent reading)."""
+    (tmp_path / "user_metric.py").write_text(USER_METRIC)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    study = tmp_path / "mine.toml"
+    study.write_text(
+        'name = "metric"\nimports = ["user_metric"]\nplant = "reduced"\n'
+        '[manoeuvre]\nduration = 1.0\n[grid]\n"predictor.errors.hub_inertia" = [0.3]\n'
+        '[report]\nmetrics = ["final_hub_error_rad", "settling_time_s"]\n'
+    )
+    try:
+        out = tmp_path / "metric"
+        run_study(load_study(study), out, workers=2, progress=False)
+        table = load_results(out)
+        assert table["final_hub_error_rad"].notna().all() and len(table) == 2
+        for _, row in table.iterrows():
+            traj = Trajectory.load(out / row["trajectory"])
+            theta_ref = np.radians(row["manoeuvre.set_point_deg"])
+            assert row["final_hub_error_rad"] == float(traj.theta[-1] - theta_ref)
+        write_report(out, recording=False)
+        assert "final hub error (rad)" in (out / "report.md").read_text()
+    finally:
+        METRICS.remove("final_hub_error_rad")
 
 
 def test_an_unknown_import_is_named() -> None:
