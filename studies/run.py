@@ -39,7 +39,7 @@ import os
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field, fields
 from functools import cached_property, lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from fem_plant.rig import AmplifierLimits, BeamSpec, HubSpec, PiezoFilmSpec, RigSpec, RigSpecError
 from mpc.errors import InputError, InputTypeError, under
@@ -47,6 +47,12 @@ from mpc.validation import check_integer, check_real, is_real, type_error
 from studies.predictor import PARAMETER_ERRORS, PredictorSpec
 from studies.registry import CONTROLLERS, PLANTS, ControllerKind, PlantKind
 from studies.settings import Settings, param, plain
+
+if TYPE_CHECKING:
+    from studies.loop import LoopOptions
+    from studies.registry import Registry
+
+S = TypeVar("S", bound=Settings)
 
 __all__ = [
     "ControllerSpec",
@@ -77,7 +83,12 @@ _RIG_RECORDS: dict[str, type] = {
 
 
 
-def _check_other_kinds(registry: Any, entry: Any, data: Mapping[str, Any], path: str) -> None:
+def _check_other_kinds(
+    registry: Registry[ControllerKind] | Registry[PlantKind],
+    entry: ControllerKind | PlantKind,
+    data: Mapping[str, Any],
+    path: str,
+) -> None:
     """Check the keys a table gives for kinds other than ``entry``'s (a grid over the kind
     shares one table): they are not used by this run, but a bad value is still an error,
     named by its key."""
@@ -320,7 +331,7 @@ class LoopSpec(Settings):
                 )
             object.__setattr__(self, f"{channel}_range", (float(rng[0]) + 0.0, float(rng[1]) + 0.0))
 
-    def options(self, noise_std: tuple[float, ...]) -> Any:
+    def options(self, noise_std: tuple[float, ...]) -> LoopOptions:
         """The :class:`studies.loop.LoopOptions` of this table and the manoeuvre's noise
         (None when every value is 0): ``Quantizer.from_bits(N, lower, upper)`` per channel."""
         from studies.loop import LoopOptions, Quantizer
@@ -545,7 +556,7 @@ def _predictor_rig(predictor: PredictorSpec, truth: RigSpec) -> RigSpec:
     return predictor.rig(truth)
 
 
-def _part(cls: type[Settings], data: Mapping[str, Any], name: str) -> Any:
+def _part(cls: type[S], data: Mapping[str, Any], name: str) -> S:
     table = data.get(name, {})
     if not isinstance(table, Mapping):
         raise InputTypeError(f"{name}: must be a table, got {table!r}")

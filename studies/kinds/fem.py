@@ -7,7 +7,7 @@ segment between film ends (a node at every film end).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from mpc.errors import InputError
 from mpc.validation import check_integer, type_error
@@ -15,6 +15,7 @@ from studies.registry import PlantKind, register_plant
 from studies.settings import Settings, param
 
 if TYPE_CHECKING:
+    from fem_plant import FemPlant
     from studies.run import RunSpec
 
 __all__ = ["FemSettings"]
@@ -59,7 +60,7 @@ def _check(run: RunSpec) -> None:
         )
 
 
-def _build(run: RunSpec) -> Any:
+def _build(run: RunSpec) -> FemPlant:
     from fem_plant import FemPlant  # Exudyn is imported only when the FEM is used
 
     return FemPlant(run.truth, n_elements=run.plant.settings.elements)

@@ -22,15 +22,19 @@ else in the project names it (the report, the recording and the CLI read the ent
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from mpc.errors import InputError
 from mpc.record import RecordField
 from studies.kinds.mpc import MPCSettings
 from studies.registry import ControllerContext, ControllerKind, register_controller
 from studies.settings import Settings, param
+
+if TYPE_CHECKING:
+    from mpc import LinearMPC
 
 __all__ = ["LQRController", "LQRSettings", "LQRStep"]
 
@@ -105,7 +109,7 @@ class LQRController:
         RecordField("saturated", "saturated", bool, (), ""),
     )
 
-    def __init__(self, mpc: Any) -> None:
+    def __init__(self, mpc: LinearMPC) -> None:
         from mpc.terminal import terminal_cost
 
         pb, est = mpc.problem, mpc.estimator
@@ -126,13 +130,13 @@ class LQRController:
         self._u = np.zeros(self._scale.size)
         self._last: LQRStep | None = None
 
-    def reset(self, u0: Any = None) -> None:
+    def reset(self, u0: ArrayLike | None = None) -> None:
         """Forget the past; start from input ``u0`` (V) or zero."""
         self.estimator.reset()
         self._u = np.zeros(self._scale.size) if u0 is None else np.array(u0, dtype=float)
         self._last = None
 
-    def step(self, y_measured: Any, reference: Any) -> np.ndarray:
+    def step(self, y_measured: ArrayLike, reference: ArrayLike) -> np.ndarray:
         """u(k) from y(k) and the set point (its reference at t_k), V."""
         x = self.estimator.correct(np.asarray(y_measured, dtype=float))
         r = np.asarray(reference, dtype=float)

@@ -9,12 +9,15 @@ docs/controller.md). Built by :func:`studies.controllers.make_mpc` on the predic
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mpc.errors import InputError
 from mpc.validation import check_integer, check_real, is_real, type_error
 from studies.registry import ControllerContext, ControllerKind, register_controller
 from studies.settings import Settings, param
+
+if TYPE_CHECKING:
+    from mpc import LinearMPC
 
 __all__ = ["MPCSettings"]
 
@@ -83,7 +86,7 @@ class MPCSettings(Settings):
         put(self, "move_weights", _weights("move_weights", self.move_weights))
 
 
-def _build(context: ControllerContext) -> Any:
+def _build(context: ControllerContext) -> LinearMPC:
     from studies.controllers import make_mpc
 
     s: MPCSettings = context.settings

@@ -7,10 +7,13 @@ rig (``studies.controllers.make_pi``: ``K = k_theta k_u / B_m``, ``tau = J / B_m
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 from studies.registry import ControllerContext, ControllerKind, register_controller
 from studies.settings import Settings
+
+if TYPE_CHECKING:
+    from mpc import PIController
 
 __all__ = ["PISettings"]
 
@@ -20,7 +23,7 @@ class PISettings(Settings):
     """The PI's settings: none (its gains are derived from the rig)."""
 
 
-def _build(context: ControllerContext) -> Any:
+def _build(context: ControllerContext) -> PIController:
     from studies.controllers import make_pi
 
     return make_pi(context.rig, context.Ts)

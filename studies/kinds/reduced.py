@@ -7,13 +7,14 @@ process is simulated with (the paper: 4), exactly (``reduced_model.LinearPlant``
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from mpc.validation import check_integer, type_error
 from studies.registry import PlantKind, register_plant
 from studies.settings import Settings, param
 
 if TYPE_CHECKING:
+    from reduced_model import LinearPlant
     from studies.run import RunSpec
 
 __all__ = ["ReducedSettings"]
@@ -39,7 +40,7 @@ class ReducedSettings(Settings):
         )
 
 
-def _build(run: RunSpec) -> Any:
+def _build(run: RunSpec) -> LinearPlant:
     from reduced_model import AssumedModesModel, LinearPlant
 
     return LinearPlant(AssumedModesModel(run.truth, run.plant.settings.modes))
