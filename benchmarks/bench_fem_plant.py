@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from fem_plant.plant import FemPlant
+from fem_plant.plant import LEGACY_SOLVER_SETTINGS, FemPlant
 from fem_plant.rig import (
     STANDARD_GRAVITY,
     TYPICAL_AMPLIFIER_DYNAMICS,
@@ -358,16 +358,7 @@ def imperfection_figures(rig: RigSpec, repeats: int) -> None:
 # ---------------------------------------------------------------------------------------
 #: The plant before issue 24 ("today's default" of the issue), every setting spelled out,
 #: run on Exudyn's regular module.
-LEGACY: dict[str, Any] = {
-    "n_elements": 16,
-    "step_size": 2e-3,
-    "jump_split": "step",
-    "jump_substeps": 8,
-    "jump_scale": None,
-    "jacobian_update_angle": None,
-    "reuse_pattern": False,
-    "reduced_integration": False,
-}
+LEGACY: dict[str, Any] = dict(LEGACY_SOLVER_SETTINGS)
 #: Issue 24's changes, each added to those above it: label, plant keywords over LEGACY
 #: (None: the shipped defaults, no keyword at all), Exudyn module.
 CHANGES: tuple[tuple[str, dict[str, Any] | None, str], ...] = (

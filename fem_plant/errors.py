@@ -1,16 +1,8 @@
 """The project's exceptions, as the FEM plant and the rig use them.
 
-The hierarchy itself is :mod:`mpc.errors` (the root of the import graph: the controller
-package imports nothing of the truth's); this module re-exports it and adds the FEM's own
-:class:`PlantError`::
-
-    FlexlinkError                       base of everything below
-    ├── InputError (ValueError)         an invalid argument, configuration key or file
-    │   ├── InputTypeError (TypeError)  ... of the wrong type
-    │   ├── RigSpecError                a rig field (fem_plant.rig)
-    │   └── MPCError                    a controller, estimator or problem argument (mpc)
-    └── RunError (RuntimeError)         a failure while running, after the input was accepted
-        └── PlantError                  the FEM solver could not advance (fem_plant.plant)
+The hierarchy itself, with its tree, is :mod:`mpc.errors` (the root of the import graph:
+the controller package imports nothing of the truth's); this module re-exports it and adds
+the FEM's own :class:`PlantError`, a :class:`~mpc.errors.RunError`.
 """
 
 from __future__ import annotations

@@ -110,6 +110,19 @@ DEFAULT_REDUCED_INTEGRATION = True
 
 _DRIVES = ("motor", "prescribed")
 _JUMP_SPLITS = ("first", "step")
+#: The solver settings before issue 24's speed work (docs/fem_plant.md, "Solver settings"),
+#: each spelled out, as ``FemPlant`` keywords (run on Exudyn's regular module): what the
+#: benchmarks and the accuracy tests compare today's defaults with.
+LEGACY_SOLVER_SETTINGS: dict[str, object] = {
+    "n_elements": 16,
+    "step_size": 2e-3,
+    "jump_split": "step",
+    "jump_substeps": 8,
+    "jump_scale": None,
+    "jacobian_update_angle": None,
+    "reuse_pattern": False,
+    "reduced_integration": False,
+}
 _HUB_BC = ("clamped", "free")
 _RATE_EPS = 1e-6  # s, central-difference step for a prescribed angle without a rate
 #: I5: an eigenvalue below minus this (rad^2/s^2) marks an unstable equilibrium. The free

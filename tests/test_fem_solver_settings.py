@@ -27,22 +27,13 @@ from fem_plant.exudyn_module import (
     REGULAR_MODULE,
     wants_fast,
 )
-from fem_plant.plant import FemPlant
+from fem_plant.plant import LEGACY_SOLVER_SETTINGS, FemPlant
 
 DT = 0.01  # s, the loop's sample time (G5)
 KEYS = ("theta", "tip_deflection", "v_oc")
 
-#: The plant as it was before issue 24, spelled out (docs/fem_plant.md, "Solver settings").
-LEGACY = {
-    "n_elements": 16,
-    "step_size": 2e-3,
-    "jump_split": "step",
-    "jump_substeps": 8,
-    "jump_scale": None,
-    "jacobian_update_angle": None,
-    "reuse_pattern": False,
-    "reduced_integration": False,
-}
+#: The plant as it was before issue 24 (docs/fem_plant.md, "Solver settings").
+LEGACY = LEGACY_SOLVER_SETTINGS
 
 
 def _run(plant: FemPlant, inputs: np.ndarray) -> np.ndarray:
@@ -110,16 +101,21 @@ def _mpc_commands(rig: RigSpec, duration: float) -> np.ndarray:
     return np.array(commands)
 
 
-def _check_contract(paper_rig: RigSpec, duration: float) -> None:
+def _check_contract(
+    paper_rig: RigSpec, duration: float
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Assert the shipped plant within the contract; return each case's (inputs, reference)."""
     cases = {
         "40 V step": np.tile([40.0, 0.0], (round(duration / DT), 1)),
         "MPC replay": _mpc_commands(paper_rig, duration),
     }
+    refs = {}
     for case, inputs in cases.items():
-        ref = _run(FemPlant(paper_rig, **REFERENCE), inputs)
+        ref = refs[case] = _run(FemPlant(paper_rig, **REFERENCE), inputs)
         err = _errors(_run(FemPlant(paper_rig), inputs), ref)
         for key, e in zip(KEYS, err, strict=True):
             assert e <= CONTRACT[key], (case, key, e)
+    return {case: (cases[case], refs[case]) for case in cases}
 
 
 def test_accuracy_contract_on_one_second(paper_rig):
@@ -127,8 +123,10 @@ def test_accuracy_contract_on_one_second(paper_rig):
     # largest jumps and the first vibration cycles), replayed open loop. Measured, % of
     # each signal's maximum [theta, tip, v_oc]: step 0.0084, 0.055, 0.066; replay 0.0089,
     # 0.088, 0.087. The plant before issue 24 (LEGACY) is 0.0178, 0.173, 0.171 off on the
-    # replay: outside the contract.
-    _check_contract(paper_rig, 1.0)
+    # replay: outside the contract, which the test checks (the contract tells them apart).
+    inputs, ref = _check_contract(paper_rig, 1.0)["MPC replay"]
+    legacy = _errors(_run(FemPlant(paper_rig, **LEGACY), inputs), ref)
+    assert legacy[1] > CONTRACT["tip_deflection"] and legacy[2] > CONTRACT["v_oc"], legacy
 
 
 @pytest.mark.slow
@@ -144,7 +142,7 @@ def test_accuracy_contract_on_five_seconds(paper_rig):
 _SCRIPT = """
 import json
 import numpy as np
-from fem_plant.plant import FemPlant
+from fem_plant.plant import LEGACY_SOLVER_SETTINGS, FemPlant
 from fem_plant.rig import RigSpec
 
 rng = np.random.default_rng(1)
