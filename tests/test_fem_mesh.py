@@ -70,6 +70,25 @@ def test_hermite_interpolation_reproduces_a_cubic():
     np.testing.assert_allclose(hermite_basis(np.array([0.0, 1.0]), le)[:, [0, 2]], np.eye(2))
 
 
+def test_centre_line_of_many_elements_is_each_elements_hermite_curve():
+    """Every element at once equals each element's own Hermite curve (hermite_basis with
+    its length, element by element), bit for bit: a cubic per element over uneven
+    lengths, as the mesh's nodes at the film ends make them."""
+    rng = np.random.default_rng(3)
+    lengths = np.array([0.02, 0.13, 0.1, 0.25, 0.5])
+    pos = np.column_stack([np.concatenate([[0.0], np.cumsum(lengths)]), rng.normal(0, 0.01, 6)])
+    slopes = np.column_stack([np.ones(6), rng.normal(0, 0.05, 6)])
+    line = centre_line(pos, slopes, lengths, 7)
+    assert line.shape == (5 * 7 + 1, 2)
+    xi = np.arange(7) / 7
+    for e, le in enumerate(lengths):
+        w = hermite_basis(xi, le)
+        own = w[:, :1] * pos[e] + w[:, 1:2] * slopes[e]
+        own = own + w[:, 2:3] * pos[e + 1] + w[:, 3:4] * slopes[e + 1]
+        np.testing.assert_array_equal(line[7 * e : 7 * (e + 1)], own)
+    np.testing.assert_array_equal(line[-1], pos[-1])
+
+
 def test_slope_angle_difference_is_rotation_invariant_and_unwrapped():
     a, b = np.array([1.0, 0.1]), np.array([1.0, -0.2])
     d = slope_angle_difference(a, b)
