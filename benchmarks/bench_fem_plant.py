@@ -266,18 +266,18 @@ class _TimedPlant:
         self._plant = plant
         self.seconds = 0.0
         self.cpu_seconds = 0.0
-        self.inputs: list[np.ndarray] = []
+        self.commands: list[np.ndarray] = []  # not "inputs": the plant's signal names
 
     def __getattr__(self, name: str):
         return getattr(self._plant, name)
 
     def reset(self) -> None:
         self.seconds = self.cpu_seconds = 0.0
-        self.inputs = []
+        self.commands = []
         self._plant.reset()
 
     def step(self, u: np.ndarray, dt: float) -> np.ndarray:
-        self.inputs.append(np.array(u, dtype=float))
+        self.commands.append(np.array(u, dtype=float))
         t0, c0 = time.perf_counter(), time.process_time()
         y = self._plant.step(u, dt)
         self.seconds += time.perf_counter() - t0
@@ -309,7 +309,7 @@ def _closed_loop_run(plant: FemPlant, mpc: Any, setup: Any) -> tuple[float, floa
 
     timed = _TimedPlant(plant)
     simulate(timed, mpc, setup.reference, DURATION, setup.Ts, preview=setup.p)
-    return timed.seconds, timed.cpu_seconds, np.array(timed.inputs)
+    return timed.seconds, timed.cpu_seconds, np.array(timed.commands)
 
 
 def _closed_loop_seconds(plant: FemPlant) -> tuple[float, float]:
