@@ -100,14 +100,19 @@ def interrupt() -> None:
                 proc.kill()
         saved = {p.stem for p in cases.glob("*.json")}
         lines = trace.read_text().split("\n") if trace.exists() else []
-        finished = {ln.split()[0] for ln in lines if ln and float(ln.split()[1]) < sent}
+        done = [(ln.split()[0], float(ln.split()[1])) for ln in lines if ln]
+        finished = {cid for cid, t in done if t < sent}
+        # a case that completes while the run stops (after the signal, before the workers
+        # are ended) is saved too: nothing computed is lost, nothing unfinished is saved
+        by_exit = {cid for cid, t in done if t < sent + latency}
         print(
             f"  signal {sent - t_start:.1f} s after the start; exit status {proc.returncode} "
             f"after {latency:.2f} s (target < 3 s): {_verdict(latency < 3)}"
         )
         print(
-            f"  cases finished before the signal {len(finished)}, saved {len(saved)} "
-            f"(target equal): {_verdict(finished == saved)}"
+            f"  cases finished before the signal {len(finished)}, saved {len(saved)}, "
+            f"finished before the exit {len(by_exit)} (target: every case finished before the "
+            f"signal saved, and only finished ones): {_verdict(finished <= saved <= by_exit)}"
         )
 
 
