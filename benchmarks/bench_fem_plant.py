@@ -38,7 +38,12 @@ from typing import Any
 
 import numpy as np
 
-from fem_plant.plant import LEGACY_SOLVER_SETTINGS, FemPlant
+from fem_plant.plant import (
+    ACCURACY_CONTRACT,
+    CONVERGED_REFERENCE_SETTINGS,
+    LEGACY_SOLVER_SETTINGS,
+    FemPlant,
+)
 from fem_plant.rig import (
     STANDARD_GRAVITY,
     TYPICAL_AMPLIFIER_DYNAMICS,
@@ -375,19 +380,9 @@ CHANGES: tuple[tuple[str, dict[str, Any] | None, str], ...] = (
 )
 STEP_TARGET = (25.0, 0.6)  # 40 V step: real-time factor at least, time ratio at most
 LOOP_TARGET = (22.0, 0.9)  # MPC loop: the same
-#: Accuracy contract, max error / max |reference| (docs/fem_plant.md).
-CONTRACT = {"theta": 1e-4, "tip_deflection": 1.2e-3, "v_oc": 1.2e-3}
-#: The fine converged reference of the contract.
-REFERENCE: dict[str, Any] = {
-    "n_elements": 32,
-    "step_size": 1.25e-4,
-    "jump_split": "step",
-    "jump_substeps": 16,
-    "jump_scale": None,
-    "modified_newton": False,
-    "newton_tolerance": 1e-8,
-    "reduced_integration": False,
-}
+#: Accuracy contract, max error / max |reference|, and its reference (docs/fem_plant.md).
+CONTRACT = ACCURACY_CONTRACT
+REFERENCE: dict[str, Any] = dict(CONVERGED_REFERENCE_SETTINGS)
 
 
 def _plant_keywords(changes: dict[str, Any] | None) -> dict[str, Any]:

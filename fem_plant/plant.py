@@ -123,6 +123,24 @@ LEGACY_SOLVER_SETTINGS: dict[str, object] = {
     "reuse_pattern": False,
     "reduced_integration": False,
 }
+#: The accuracy contract of the defaults (docs/fem_plant.md, "Accuracy contract"): the
+#: largest error over a run divided by the signal's largest magnitude, against
+#: :data:`CONVERGED_REFERENCE_SETTINGS`, on the 40 V motor step and on the paper MPC's own
+#: commands replayed (checked by tests/test_fem_solver_settings.py and the benchmark).
+ACCURACY_CONTRACT: dict[str, float] = {"theta": 1e-4, "tip_deflection": 1.2e-3, "v_oc": 1.2e-3}
+#: The converged reference of the contract, as ``FemPlant`` keywords: 32 elements (the mesh
+#: error of 16 is below 5.4e-5 of the signals), h = 1.25e-4 s with every jump's first step
+#: in 16 pieces, full Newton at 1e-8, full Gauss integration.
+CONVERGED_REFERENCE_SETTINGS: dict[str, object] = {
+    "n_elements": 32,
+    "step_size": 1.25e-4,
+    "jump_split": "step",
+    "jump_substeps": 16,
+    "jump_scale": None,
+    "modified_newton": False,
+    "newton_tolerance": 1e-8,
+    "reduced_integration": False,
+}
 _HUB_BC = ("clamped", "free")
 _RATE_EPS = 1e-6  # s, central-difference step for a prescribed angle without a rate
 #: I5: an eigenvalue below minus this (rad^2/s^2) marks an unstable equilibrium. The free

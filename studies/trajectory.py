@@ -50,7 +50,8 @@ DEFAULT_INPUTS: tuple[str, ...] = ("v_m", "v_p")
 DEFAULT_OUTPUTS: tuple[str, ...] = ("v_theta", "v_oc")
 _DTYPES: dict[str, type] = {"float": float, "int": int, "bool": bool, "str": str}
 #: Format v1 kept the MPC's step record as top-level arrays, and every controller's status
-#: text as ``qp_status`` (empty strings for a controller without one).
+#: text as ``qp_status`` (empty strings for a controller without one). A frozen copy of the
+#: MPC's record of then, not ``LinearMPC.step_record``: a file format must not follow it.
 _V1_RECORD: tuple[RecordField, ...] = (
     RecordField("predicted_outputs", "predicted_outputs", float, ("p", "n_y"), "V"),
     RecordField("planned_inputs", "planned_inputs", float, ("m", "n_u"), "V"),

@@ -27,7 +27,12 @@ from fem_plant.exudyn_module import (
     REGULAR_MODULE,
     wants_fast,
 )
-from fem_plant.plant import LEGACY_SOLVER_SETTINGS, FemPlant
+from fem_plant.plant import (
+    ACCURACY_CONTRACT,
+    CONVERGED_REFERENCE_SETTINGS,
+    LEGACY_SOLVER_SETTINGS,
+    FemPlant,
+)
 
 DT = 0.01  # s, the loop's sample time (G5)
 KEYS = ("theta", "tip_deflection", "v_oc")
@@ -61,21 +66,9 @@ def _mixed_inputs(n: int, seed: int = 1) -> np.ndarray:
 # ---------------------------------------------------------------------------------------
 # The accuracy contract
 # ---------------------------------------------------------------------------------------
-#: Max error / max |reference| allowed (docs/fem_plant.md, "Accuracy contract").
-CONTRACT = {"theta": 1e-4, "tip_deflection": 1.2e-3, "v_oc": 1.2e-3}
-#: The fine converged reference: 32 elements (mesh error of 16 below 5.4e-5 of the
-#: signals), h = 1.25e-4 s with every jump's first step_size in 16 pieces, full Newton at
-#: 1e-8, full Gauss integration.
-REFERENCE = {
-    "n_elements": 32,
-    "step_size": 1.25e-4,
-    "jump_split": "step",
-    "jump_substeps": 16,
-    "jump_scale": None,
-    "modified_newton": False,
-    "newton_tolerance": 1e-8,
-    "reduced_integration": False,
-}
+#: Max error / max |reference| allowed, and the reference (docs/fem_plant.md).
+CONTRACT = ACCURACY_CONTRACT
+REFERENCE = CONVERGED_REFERENCE_SETTINGS
 
 
 def _mpc_commands(rig: RigSpec, duration: float) -> np.ndarray:
@@ -142,7 +135,12 @@ def test_accuracy_contract_on_five_seconds(paper_rig):
 _SCRIPT = """
 import json
 import numpy as np
-from fem_plant.plant import LEGACY_SOLVER_SETTINGS, FemPlant
+from fem_plant.plant import (
+    ACCURACY_CONTRACT,
+    CONVERGED_REFERENCE_SETTINGS,
+    LEGACY_SOLVER_SETTINGS,
+    FemPlant,
+)
 from fem_plant.rig import RigSpec
 
 rng = np.random.default_rng(1)
