@@ -161,6 +161,37 @@ def test_a_setting_of_another_kind_is_refused_unless_the_kind_varies_too() -> No
     assert spec.n_cases <= 4 and len(spec.cases()) == 3
 
 
+def test_a_base_setting_of_a_kind_the_base_does_not_run_is_refused() -> None:
+    """``p`` in the [controller] table of a PI study, or ``fem_elements`` on a reduced one,
+    would be dropped without a word, even with the kind varied (the other kinds start from
+    the base's own settings: an MPC varied in from a PI base had p = 70, not the table's
+    50). An error naming the key; the key goes where its kind is chosen."""
+    for extra in ({}, {"grid": {"controller.kind": ["pi", "mpc"]}}):
+        with pytest.raises(InputError, match=r"^controller\.p: not a setting of the base's "
+                           r"controller\.kind 'pi'; give it where"):  # fmt: skip
+            study_from_dict(
+                {"name": "x", "plant": "reduced", "controller": {"kind": "pi", "p": 50}, **extra}
+            )
+    with pytest.raises(InputError, match=r"^fem_elements: not a setting of the base's plant "
+                       r"'reduced'"):  # fmt: skip
+        study_from_dict({"name": "x", "plant": "reduced", "fem_elements": 8,
+                         "grid": {"plant": ["reduced", "fem"]}})  # fmt: skip
+    # Where the kind is chosen: a named sweep level (or a grid key) carries its settings.
+    named = study_from_dict(
+        {"name": "x", "plant": "reduced", "controller": {"kind": "pi"},
+         "sweep": {"mpc50": [{"controller.kind": "mpc", "controller.p": 50}]}}
+    )  # fmt: skip
+    assert [(c.run.controller.kind, c.run.get("controller.p") if c.run.controller.kind ==
+             "mpc" else None) for c in named.cases()] == [("pi", None), ("mpc", 50)]  # fmt: skip
+    # The base kind's own keys go with it to the kinds that share them (the LQR's tuning).
+    shared = study_from_dict(
+        {"name": "x", "plant": "reduced", "controller": {"tuning": "robust"},
+         "grid": {"controller.kind": ["mpc", "lqr"]}}
+    )  # fmt: skip
+    assert {c.run.controller.kind: c.run.get("controller.tuning") for c in shared.cases()} == {
+        "mpc": "robust", "lqr": "robust"}  # fmt: skip
+
+
 def test_case_id_of_a_partial_configuration_is_that_of_its_normal_form() -> None:
     full = study_from_dict({"name": "x", "plant": "reduced"}).base
     assert case_id({"plant": "reduced"}) == case_id(full)

@@ -404,6 +404,33 @@ def _check_leaf(base: RunSpec, dotted: str, where: str, varied: Any = ()) -> Non
     raise InputError(f"{where}.{dotted}: not a configuration key of a run")
 
 
+def _check_base_kind_keys(data: dict[str, Any], base: RunSpec) -> None:
+    """A setting in the base of a kind the base does not run is an error: ``p`` in the
+    [controller] table of a PI study would be dropped without a word, even when a grid
+    varies the kind (the other kinds start from the base's own settings). It belongs where
+    its kind is chosen: a grid or sweep key, or a named sweep level."""
+    from studies.registry import PLANTS
+
+    table = data.get("controller", {})
+    if isinstance(table, dict):
+        own = {"kind", "Ts", *base.controller.entry.settings.keys()}
+        for key in table:
+            if key not in own:
+                raise InputError(
+                    f"controller.{key}: not a setting of the base's controller.kind "
+                    f"{base.controller.kind!r}; give it where the kind that has it is chosen "
+                    f"(a grid or sweep key, or a named sweep level with controller.kind)"
+                )
+    own = set(base.plant.entry.settings.keys())
+    for key in data:
+        if key not in own and any(key in e.settings.keys() for e in PLANTS):
+            raise InputError(
+                f"{key}: not a setting of the base's plant {base.plant.kind!r}; give it where "
+                "the plant that has it is chosen (a grid or sweep key, or a named sweep level "
+                "with plant)"
+            )
+
+
 def _check_distribution(key: str, spec: Any, base: RunSpec) -> None:
     where = f"monte_carlo.distributions.{key}"
     if not isinstance(spec, dict) or spec.get("kind") not in DISTRIBUTIONS:
@@ -570,7 +597,9 @@ def _sweep(
             if not changes:
                 raise InputError(f"{where}: a level must set at least one key")
             for key in changes:
-                _check_leaf(base, key, f"sweep.{axis}[{i}]" if named else "sweep", grid)
+                # a named level that sets the kind may set that kind's settings too
+                varied = {**grid, **changes} if named else grid
+                _check_leaf(base, key, f"sweep.{axis}[{i}]" if named else "sweep", varied)
                 if key in grid:
                     raise InputError(f"sweep.{axis}: {key} is also varied in [grid]")
             normal = _normal(base, changes, where, grid)
@@ -695,6 +724,7 @@ def study_from_dict(
     # ---- the base, the structure of the axes
     notes: list[str] = []
     base = RunSpec.from_dict({k: v for k, v in data.items() if k not in _STUDY_KEYS})
+    _check_base_kind_keys(data, base)
     check_memory(base)
     for key in raw_grid:
         _check_leaf(base, key, "grid", raw_grid)
