@@ -21,7 +21,7 @@ from fem_plant.exudyn_module import exu
 from fem_plant.kinematics import angular_momentum, centre_line, slope_angle_difference
 from fem_plant.linearization import LinearizedPlant, linearize
 from fem_plant.mesh import beam_mesh
-from fem_plant.rig import RigSpec
+from fem_plant.rig import INPUT_NAMES, OUTPUT_NAMES, RigSpec
 from fem_plant.system import (
     AmplifierLoads,
     BeamSystem,
@@ -343,8 +343,8 @@ class FemPlant:
 
     #: The input and output names, in the order ``step`` takes and returns them (the
     #: plant protocol of ``studies.plant``): u = [v_m, v_p], y = [v_theta, v_oc], V.
-    inputs: ClassVar[tuple[str, ...]] = ("v_m", "v_p")
-    outputs: ClassVar[tuple[str, ...]] = ("v_theta", "v_oc")
+    inputs: ClassVar[tuple[str, ...]] = INPUT_NAMES
+    outputs: ClassVar[tuple[str, ...]] = OUTPUT_NAMES
 
     def __init__(
         self,

@@ -44,6 +44,8 @@ from fem_plant.section import (
 from mpc.validation import check_nonnegative, check_positive, check_positive_or_inf, check_real
 
 __all__ = [
+    "INPUT_NAMES",
+    "OUTPUT_NAMES",
     "STANDARD_GRAVITY",
     "TYPICAL_AMPLIFIER_DYNAMICS",
     "TYPICAL_HUB_FRICTION",
@@ -293,6 +295,14 @@ class PiezoFilmSpec(_Record):
         return self.start + self.length
 
 
+#: The rig's inputs, in the order of every input vector u and of AmplifierLimits.lower /
+#: upper: the motor and the actuator amplifier voltages, V.
+INPUT_NAMES: tuple[str, ...] = ("v_m", "v_p")
+#: The rig's measured outputs, in the order of every measurement y: the encoder's and the
+#: sensor film's voltages, V.
+OUTPUT_NAMES: tuple[str, ...] = ("v_theta", "v_oc")
+
+
 @dataclass(frozen=True)
 class AmplifierLimits(_Record):
     """The two amplifiers: voltage limits (G8) and, optionally, their dynamics (I3).
@@ -379,6 +389,10 @@ class AmplifierLimits(_Record):
     def upper(self) -> np.ndarray:
         """Upper limits [v_m, v_p], V, shape (2,)."""
         return np.array([self.motor_voltage_max, self.piezo_voltage_max])
+
+    def by_input(self) -> dict[str, tuple[float, float]]:
+        """Input name (:data:`INPUT_NAMES`) -> (lower, upper) limit, V."""
+        return dict(zip(INPUT_NAMES, zip(self.lower, self.upper, strict=True), strict=True))
 
     def clip(self, u: np.ndarray) -> tuple[np.ndarray, bool]:
         """Clip an input to the limits, as the amplifiers would.

@@ -9,6 +9,7 @@ import numpy as np
 
 from fem_plant.amplifier import AmplifiedLinearStep, AmplifierDynamics
 from fem_plant.errors import InputError, InputTypeError
+from fem_plant.rig import INPUT_NAMES, OUTPUT_NAMES
 from reduced_model.discrete import check_time_step, zoh_matrices
 from reduced_model.model import AssumedModesModel
 
@@ -56,8 +57,8 @@ class LinearPlant:
 
     #: The input and output names, in the order ``step`` takes and returns them (the
     #: plant protocol of ``studies.plant``): u = [v_m, v_p], y = [v_theta, v_oc], V.
-    inputs: ClassVar[tuple[str, ...]] = ("v_m", "v_p")
-    outputs: ClassVar[tuple[str, ...]] = ("v_theta", "v_oc")
+    inputs: ClassVar[tuple[str, ...]] = INPUT_NAMES
+    outputs: ClassVar[tuple[str, ...]] = OUTPUT_NAMES
 
     def __init__(self, model: AssumedModesModel, x0: np.ndarray | None = None) -> None:
         if not isinstance(model, AssumedModesModel):

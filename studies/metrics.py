@@ -395,15 +395,15 @@ register(Metric("effort_v_p_V2s", "V^2 s", "v_p effort", _effort("v_p")))
 
 @metric("bound_violations", "count", "bound violations")
 def _bound_violations(c: MetricContext) -> int:
-    lo = dict(zip(("v_m", "v_p"), c.limits.lower, strict=True))
-    hi = dict(zip(("v_m", "v_p"), c.limits.upper, strict=True))
+    bounds = c.limits.by_input()
     u = c.traj.command
     if not u.size:
         return 0
     bad = np.zeros(u.shape[0], dtype=bool)
     for j, name in enumerate(c.traj.inputs):
-        if name in lo:
-            bad |= (u[:, j] < lo[name] - 1e-9) | (u[:, j] > hi[name] + 1e-9)
+        if name in bounds:
+            lo, hi = bounds[name]
+            bad |= (u[:, j] < lo - 1e-9) | (u[:, j] > hi + 1e-9)
     return int(np.sum(bad))
 
 

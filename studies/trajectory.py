@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from fem_plant.errors import InputError, InputTypeError
+from fem_plant.rig import INPUT_NAMES, OUTPUT_NAMES
 from mpc.record import RecordField
 from mpc.validation import is_real
 
@@ -46,8 +47,8 @@ __all__ = ["DEFAULT_INPUTS", "DEFAULT_OUTPUTS", "RecordField", "Trajectory"]
 _FORMAT = "flexlink-mpc trajectory v2"
 _V1_FORMAT = "flexlink-mpc trajectory v1"
 #: The inputs and outputs of the paper's rig: u = [v_m, v_p], y = [v_theta, v_oc] (V).
-DEFAULT_INPUTS: tuple[str, ...] = ("v_m", "v_p")
-DEFAULT_OUTPUTS: tuple[str, ...] = ("v_theta", "v_oc")
+DEFAULT_INPUTS: tuple[str, ...] = INPUT_NAMES
+DEFAULT_OUTPUTS: tuple[str, ...] = OUTPUT_NAMES
 _DTYPES: dict[str, type] = {"float": float, "int": int, "bool": bool, "str": str}
 #: Format v1 kept the MPC's step record as top-level arrays, and every controller's status
 #: text as ``qp_status`` (empty strings for a controller without one). A frozen copy of the

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from fem_plant.rig import RigSpec, RigSpecError
+from fem_plant.rig import INPUT_NAMES, OUTPUT_NAMES, RigSpec, RigSpecError
 
 
 def test_derived_quantities_match_modeling_reference_values(paper_rig: RigSpec) -> None:
@@ -32,6 +32,14 @@ def test_paper_rig_follows_the_gaps_defaults(paper_rig: RigSpec) -> None:
     assert paper_rig.damping_ratio == 0.01
     np.testing.assert_array_equal(paper_rig.amplifier.lower, [-50.0, -200.0])
     np.testing.assert_array_equal(paper_rig.amplifier.upper, [50.0, 200.0])
+
+
+def test_amplifier_limits_by_input_name(paper_rig: RigSpec) -> None:
+    # G8: +-50 V on the motor, +-200 V on the actuator, keyed by the rig's input names in
+    # the order of every input vector.
+    limits = paper_rig.replace(amplifier={"motor_voltage_min": -40.0}).amplifier
+    assert INPUT_NAMES == ("v_m", "v_p") and OUTPUT_NAMES == ("v_theta", "v_oc")
+    assert limits.by_input() == {"v_m": (-40.0, 50.0), "v_p": (-200.0, 200.0)}
 
 
 def test_toml_round_trip_is_exact(tmp_path, paper_rig: RigSpec) -> None:

@@ -221,7 +221,7 @@ def _oscillation_verdict(
         return f"sustained oscillation (limit cycle): {compared}"
     sample_t = traj.sample_time
     window = traj.command[sample_t > sample_t[-1] - 1.0]
-    spans = dict(zip(("v_m", "v_p"), amplifier.upper - amplifier.lower, strict=True))
+    spans = {name: hi - lo for name, (lo, hi) in amplifier.by_input().items()}
     for j, name in enumerate(traj.inputs):
         if name not in spans:
             continue
