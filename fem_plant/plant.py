@@ -181,7 +181,7 @@ def _check_jump_scale(value: object) -> tuple[float, float] | None:
     if isinstance(value, str):
         raise InputError(f'jump_scale must be None, "default" or a pair [v_m, v_p] in V, '
                          f"got {value!r}")
-    if isinstance(value, str) or not isinstance(value, Sequence | np.ndarray) or len(value) != 2:
+    if not isinstance(value, Sequence | np.ndarray) or len(value) != 2:
         raise InputError(f"jump_scale must be None or a pair [v_m, v_p] in V, got {value!r}")
     v_m, v_p = (_check_positive_float(f"jump_scale[{i}]", v, "V") for i, v in enumerate(value))
     return v_m, v_p

@@ -121,9 +121,8 @@ class PaperSetup:
             check_time(name, getattr(self, name))
         for name in ("motor_step_voltage", "actuator_step_voltage"):
             check_real(name, getattr(self, name))
-        run = self.run()
-        for plant, controller in ((p, c) for p in PAPER_PLANTS for c in PAPER_CONTROLLERS):
-            self.run(plant, controller)
+        runs = {(p, c): self.run(p, c) for p in PAPER_PLANTS for c in PAPER_CONTROLLERS}
+        run = runs["fem", _MPC]  # the largest record: the MPC's predictions
         for name, duration in (("closed_loop_duration", self.closed_loop_duration),
                                ("open_loop_duration", self.open_loop_duration)):  # fmt: skip
             try:

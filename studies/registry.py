@@ -220,6 +220,10 @@ class Registry(Generic[K]):
         _load_builtin_kinds()
         return list(self._entries)
 
+    def setting_keys(self) -> set[str]:
+        """Every key any entry's settings take (a table shared by the kinds may hold them)."""
+        return {key for entry in self for key in entry.settings.keys()}
+
 
 #: Every controller kind (``controller.kind``).
 CONTROLLERS: Registry[ControllerKind] = Registry("controller kind", "controller.kind")

@@ -101,6 +101,17 @@ def _check_other_kinds(
             other.settings.from_dict(given, path)
 
 
+def _kind_settings(entry: ControllerKind | PlantKind, given: Any, key: str, noun: str) -> Settings:
+    """A kind's settings: ``given``, checked to be of the entry's class, or its defaults."""
+    settings = entry.settings() if given is None else given
+    if not isinstance(settings, entry.settings):
+        raise InputTypeError(
+            f"{key}: settings of a {entry.name!r} {noun} must be a {entry.settings.__name__}, "
+            f"got {type(settings).__name__}"
+        )
+    return settings
+
+
 # ----------------------------------------------------------------------------- the parts
 @dataclass(frozen=True)
 class PlantSpec:
@@ -119,13 +130,7 @@ class PlantSpec:
     settings: Any = None
 
     def __post_init__(self) -> None:
-        entry = PLANTS[self.kind]
-        settings = entry.settings() if self.settings is None else self.settings
-        if not isinstance(settings, entry.settings):
-            raise InputTypeError(
-                f"plant: settings of a {self.kind!r} plant must be a {entry.settings.__name__}, "
-                f"got {type(settings).__name__}"
-            )
+        settings = _kind_settings(PLANTS[self.kind], self.settings, "plant", "plant")
         object.__setattr__(self, "settings", settings)
 
     @property
@@ -174,12 +179,7 @@ class ControllerSpec:
         if Ts <= 0:
             raise InputError(f"Ts: must be a positive time in s, got {self.Ts!r}")
         object.__setattr__(self, "Ts", Ts)
-        settings = entry.settings() if self.settings is None else self.settings
-        if not isinstance(settings, entry.settings):
-            raise InputTypeError(
-                f"settings: a {self.kind!r} controller's settings must be a "
-                f"{entry.settings.__name__}, got {type(settings).__name__}"
-            )
+        settings = _kind_settings(entry, self.settings, "settings", "controller")
         object.__setattr__(self, "settings", settings)
 
     @property
@@ -203,7 +203,7 @@ class ControllerSpec:
         except InputError as err:
             raise InputError(f"{path}.kind: {str(err).split(': ', 1)[1]}") from None
         own = entry.settings.keys()
-        others = {k for e in CONTROLLERS for k in e.settings.keys()} - set(own)
+        others = CONTROLLERS.setting_keys() - set(own)
         _check_other_kinds(CONTROLLERS, entry, data, path)
         unknown = set(data) - {"kind", "Ts", *own, *others}
         if unknown:
@@ -466,8 +466,7 @@ class RunSpec:
         data = {} if data is None else data
         if not isinstance(data, Mapping):
             raise InputTypeError(f"config: must be a table, got {data!r}")
-        plant_keys = {k for e in PLANTS for k in e.settings.keys()}
-        allowed = {"plant", *plant_keys, *PARTS}
+        allowed = {"plant", *PLANTS.setting_keys(), *PARTS}
         for key in data:
             if key not in allowed:
                 raise InputError(f"{key}: unknown key; expected one of {sorted(allowed)}")
@@ -677,7 +676,7 @@ def _rig_label(path: str) -> tuple[str, str] | None:
 def is_key(dotted: str) -> bool:
     """Whether ``dotted`` names a value (a leaf) of a run's dict form, for any kind."""
     top, _, rest = dotted.partition(".")
-    if top == "plant" or (not rest and top in {k for e in PLANTS for k in e.settings.keys()}):
+    if top == "plant" or (not rest and top in PLANTS.setting_keys()):
         return not rest
     if top == "truth":
         record, _, name = rest.partition(".")
@@ -689,8 +688,7 @@ def is_key(dotted: str) -> bool:
             return rest.split(".", 1)[1] in PARAMETER_ERRORS
         return rest in PredictorSpec.keys() and rest != "errors"
     if top == "controller":
-        kinds = {k for e in CONTROLLERS for k in e.settings.keys()}
-        return rest in {"kind", "Ts", *kinds}
+        return rest in {"kind", "Ts", *CONTROLLERS.setting_keys()}
     if top == "manoeuvre":
         return rest in ManoeuvreSpec.keys()
     if top == "loop":

@@ -384,7 +384,7 @@ def _check_leaf(base: RunSpec, dotted: str, where: str, varied: Any = ()) -> Non
             f"{where}.{dotted}: unknown parameter error; expected one of {sorted(PARAMETER_ERRORS)}"
         )
     if is_key(dotted):
-        kind_key = "plant" if parts[0] not in PARTS else f"{parts[0]}.kind"
+        kind_key = _kind_key(dotted)
         try:
             base.get(dotted)
         except KeyError:
@@ -423,7 +423,7 @@ def _check_base_kind_keys(data: dict[str, Any], base: RunSpec) -> None:
                 )
     own = set(base.plant.entry.settings.keys())
     for key in data:
-        if key not in own and any(key in e.settings.keys() for e in PLANTS):
+        if key not in own and key in PLANTS.setting_keys():
             raise InputError(
                 f"{key}: not a setting of the base's plant {base.plant.kind!r}; give it where "
                 "the plant that has it is chosen (a grid or sweep key, or a named sweep level "
@@ -648,7 +648,7 @@ def study_from_dict(
     _import_kinds(data.get("imports", []))
     from studies.registry import PLANTS
 
-    top_level = {*_STUDY_KEYS, "plant", *PARTS, *(k for e in PLANTS for k in e.settings.keys())}
+    top_level = {*_STUDY_KEYS, "plant", *PARTS, *PLANTS.setting_keys()}
     for key in data:
         if key not in top_level:
             raise InputError(
