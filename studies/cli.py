@@ -43,7 +43,18 @@ _PAPER_OPTIONS = (
         "--actuator-step", "actuator_step_voltage", float, "V",
         "open-loop actuator step in V (the rig's actuator limit: the paper's 200 V)",
     ),
+    (
+        "--baselines", "baselines", lambda text: _baselines(text), "LIST",
+        "controllers the MPC is compared with, comma-separated: pi, pd or none (pi,pd; the "
+        "PI only where the rig has viscous friction)",
+    ),
 )  # fmt: skip
+
+
+def _baselines(text: str) -> tuple[str, ...]:
+    """``--baselines``: ``"pi,pd"`` -> ("pi", "pd"); ``"none"`` (or empty) -> ()."""
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    return () if names == ["none"] else tuple(names)
 
 
 def _parser() -> argparse.ArgumentParser:

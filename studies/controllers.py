@@ -356,12 +356,12 @@ def make_pi(rig: RigSpec, Ts: float, **options: Any) -> PIController:
     if hub.friction == 0.0:
         # The symmetric optimum tunes on the lag tau = J / B_m; a frictionless hub is the
         # double integrator k_theta k_u / (J s^2), which no PI stabilises (J s^3 + k Kp s +
-        # k Ki has no s^2 term). The baseline's redesign is issue 21.
+        # k Ki has no s^2 term). The PD baseline (make_pd) needs no viscous friction.
         raise InputError(
             f"hub.friction: the PI baseline's symmetric-optimum design needs viscous "
             f"friction B_m > 0 N m s/rad (a PI cannot stabilise the frictionless hub "
             f"k_theta k_u / (J s^2)), got {hub.friction!r}; give the rig's viscous friction, "
-            'or use the MPC (controller.kind = "mpc")'
+            'or use the PD baseline (controller.kind = "pd"; the paper job: --baselines pd)'
         )
     K = hub.encoder_gain * float(hub.torque_constant or 0.0) / hub.friction
     tau = rig.rigid_inertia / hub.friction

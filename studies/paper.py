@@ -34,6 +34,7 @@ from studies.run import RunSpec, check_memory
 from studies.trajectory import Trajectory
 
 __all__ = [
+    "PAPER_BASELINES",
     "PAPER_CONTROLLERS",
     "PAPER_PLANTS",
     "PaperInterrupted",
@@ -45,12 +46,15 @@ __all__ = [
 
 #: The paper's plants: its own reduced 'process' model and, beside it, the FEM truth.
 PAPER_PLANTS = ("reduced", "fem")
-#: The paper's controllers: the MPC and the PI baseline it compares it with (Figs. 6-8);
-#: Fig. 8 shows the first one's voltages.
-PAPER_CONTROLLERS = ("mpc", "pi")
+#: The baselines the MPC is compared with (Figs. 6-7), in order: the paper's PI and the PD
+#: on the hub angle that needs no viscous friction (issue 21 item 3, docs/controller.md).
+PAPER_BASELINES = ("pi", "pd")
+#: Every controller the paper job can run: the MPC (Fig. 8 shows its voltages) and the
+#: baselines. A setup runs the MPC and ``PaperSetup.baselines`` of these.
+PAPER_CONTROLLERS = ("mpc", *PAPER_BASELINES)
 _MPC = PAPER_CONTROLLERS[0]
-#: How the figures draw each of the paper's controllers (the paper: MPC line, PI dashed).
-_DASH = {"mpc": "-", "pi": "--"}
+#: How the figures draw each controller (the paper: MPC line, PI dashed; the PD dotted).
+_DASH = {"mpc": "-", "pi": "--", "pd": ":"}
 #: A run key of the setup's fields: its errors name the setup's field, not the run's key.
 _SETUP_FIELDS = {
     "controller.Ts": "Ts",
@@ -110,6 +114,11 @@ class PaperSetup:
         Elements of the FEM beam; None takes the plant's default mesh.
     shape_interval : float
         How often beam shapes are recorded for the Rerun recording, s.
+    baselines : tuple of str, optional
+        The controllers the MPC is compared with, of :data:`PAPER_BASELINES` (``()``: the
+        MPC alone). None: both, the paper's PI and the PD, except the PI on a rig without
+        viscous friction (``hub.friction = 0``), which the PI's symmetric optimum cannot be
+        designed for (:func:`studies.controllers.make_pi`); :attr:`left_out` says why.
     """
 
     rig: RigSpec
@@ -126,10 +135,12 @@ class PaperSetup:
     open_loop_duration: float = 2.0
     fem_elements: int | None = None
     shape_interval: float = 0.02
+    baselines: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.rig, RigSpec):
             raise InputError(f"rig: must be a RigSpec, got {type(self.rig).__name__}")
+        object.__setattr__(self, "baselines", _check_baselines(self.baselines))
         # What is not a run's (the open-loop tests, the recording's frames) is checked here;
         # the rest by the runs' own description.
         for name in ("open_loop_duration", "shape_interval"):
@@ -139,7 +150,7 @@ class PaperSetup:
                 value = check_real(name, getattr(self, name))
                 if value == 0.0:
                     raise InputError(f"{name}: must be non-zero, got {value!r}")
-        runs = {(p, c): self.run(p, c) for p in PAPER_PLANTS for c in PAPER_CONTROLLERS}
+        runs = {(p, c): self.run(p, c) for p in PAPER_PLANTS for c in self.controllers}
         run = runs["fem", _MPC]  # the largest record: the MPC's predictions
         for name, duration in (("closed_loop_duration", self.closed_loop_duration),
                                ("open_loop_duration", self.open_loop_duration)):  # fmt: skip
@@ -148,6 +159,28 @@ class PaperSetup:
             except InputError as err:
                 raise _setup_error(err, name) from None
 
+    @property
+    def controllers(self) -> tuple[str, ...]:
+        """The closed-loop runs' controllers: ``"mpc"`` and the baselines, in order."""
+        return (_MPC, *self._baselines)
+
+    @property
+    def _baselines(self) -> tuple[str, ...]:
+        if self.baselines is not None:
+            return self.baselines
+        return tuple(b for b in PAPER_BASELINES if b not in self.left_out)
+
+    @property
+    def left_out(self) -> dict[str, str]:
+        """Default baselines this rig cannot have, with the reason (empty when
+        ``baselines`` is given: an explicit PI on a frictionless rig is an error)."""
+        if self.baselines is not None or self.rig.first_order_hub.friction > 0.0:
+            return {}
+        return {
+            "pi": "the rig has no viscous friction (hub.friction = 0), and the PI's "
+            "symmetric optimum tunes on the lag J / B_m"
+        }
+
     def run(self, plant: str = "fem", controller: str = _MPC) -> RunSpec:
         """The description of one of the paper's runs (:class:`studies.run.RunSpec`).
 
@@ -155,7 +188,7 @@ class PaperSetup:
         ----------
         plant : {"reduced", "fem"}
             The truth plant.
-        controller : {"mpc", "pi"}
+        controller : {"mpc", "pi", "pd"}
             The controller (the open-loop runs use only the plant).
 
         The predictor is the rig itself (no parameter errors, the rig's tip mass known to
@@ -219,6 +252,22 @@ class PaperSetup:
         return self.rig.rest_outputs(self.set_point_rad)
 
 
+def _check_baselines(value: Any) -> tuple[str, ...] | None:
+    """None, or a sequence of distinct names of :data:`PAPER_BASELINES` -> a tuple."""
+    if value is None:
+        return None
+    items = [value] if isinstance(value, str) else value
+    bad = InputError(
+        f"baselines: must be a list of distinct names of {list(PAPER_BASELINES)} (or empty), "
+        f"got {value!r}"
+    )
+    if not isinstance(items, list | tuple) or not all(isinstance(b, str) for b in items):
+        raise bad
+    if any(b not in PAPER_BASELINES for b in items) or len(set(items)) != len(items):
+        raise bad
+    return tuple(items)
+
+
 def _setup_error(err: InputError, key: str | None = None) -> InputError:
     """A run's error under the setup's field name (``controller.Ts: ...`` -> ``Ts: ...``)."""
     text = str(err)
@@ -242,9 +291,10 @@ def make_plant(kind: str, setup: PaperSetup) -> Plant:
 
 
 def make_paper_controllers(setup: PaperSetup) -> dict[str, Controller]:
-    """The paper's two controllers: the MPC on the 1-mode predictor, and the PI baseline
-    (:func:`studies.build.build_controller` of :meth:`PaperSetup.run`)."""
-    return {name: build_controller(setup.run("reduced", name)) for name in PAPER_CONTROLLERS}
+    """The setup's controllers: the MPC on its predictor and each baseline
+    (``setup.controllers``; :func:`studies.build.build_controller` of
+    :meth:`PaperSetup.run`)."""
+    return {name: build_controller(setup.run("reduced", name)) for name in setup.controllers}
 
 
 def _label(kind: str) -> str:
@@ -339,8 +389,9 @@ def run_paper(
         "open": round(setup.open_loop_duration / setup.Ts),
         "closed": round(setup.closed_loop_duration / setup.Ts),
     }
+    n_open, n_closed = len(setup.open_loop_steps), len(setup.controllers)
     prog = Progress(
-        2 * len(plants) * (samples["open"] + samples["closed"]),
+        len(plants) * (n_open * samples["open"] + n_closed * samples["closed"]),
         unit="sample",
         statuses=("done", "failed"),
         desc="Table I",
@@ -354,10 +405,11 @@ def run_paper(
     runs: dict[str, Trajectory] = {}
     rig = setup.rig
     open_loop = setup.open_loop_steps
+    controllers = setup.controllers
     built = {
         (kind, name): build_run(setup.run(kind, name), memory=False)
         for kind in plants
-        for name in PAPER_CONTROLLERS
+        for name in controllers
     }
 
     reported = {"samples": 0}  # of the current run, on the bar
@@ -376,7 +428,7 @@ def run_paper(
     from studies.recording import RecordingSession
 
     # The recording is written, and streamed with spawn/connect, while the runs are made.
-    plan = [f"{k}/{r}" for k in plants for r in (*open_loop, *PAPER_CONTROLLERS)]
+    plan = [f"{k}/{r}" for k in plants for r in (*open_loop, *controllers)]
     recording = RecordingSession(
         out / "paper.rrd",
         rig,
@@ -405,7 +457,7 @@ def run_paper(
                     )
                     recording.add(key, traj)
                     finish(key, traj, samples["open"])
-                for ctrl_name in PAPER_CONTROLLERS:
+                for ctrl_name in controllers:
                     prog.stage(f"{kind}: {_label(ctrl_name)} to {setup.set_point_deg:g} deg")
                     key = f"{kind}/{ctrl_name}"
                     traj = simulate_run(  # the run's reference, duration, Ts, loop, seed
@@ -430,7 +482,7 @@ def run_paper(
     metrics = {
         key: positioning_metrics(traj, setup.set_point_rad, rig)
         for key, traj in runs.items()
-        if key.split("/")[1] in PAPER_CONTROLLERS
+        if key.split("/")[1] in controllers
     }
     prog.stage("figures, summary")
     figures = _write_figures(out, runs, setup, plants)
@@ -447,6 +499,8 @@ def run_paper(
     }
     if rig_file is not None:
         summary["rig_file"] = str(rig_file)
+    if setup.left_out:
+        summary["left_out"] = setup.left_out
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
     (out / "summary.md").write_text(_summary_markdown(summary))
     prog.close()
@@ -472,6 +526,7 @@ def _setup_dict(setup: PaperSetup) -> dict[str, Any]:
     d["rig"] = setup.rig.to_dict()
     d["open_loop_steps"] = {k: list(v) for k, v in setup.open_loop_steps.items()}  # requested
     d["tuning"] = setup.tuning or _default_tuning()
+    d["controllers"] = list(setup.controllers)
     return d
 
 
@@ -633,7 +688,7 @@ def _write_figures(
         fig, ax = plt.subplots(figsize=(7, 4))
         cols = {}
         for kind in plants:
-            for ctrl in PAPER_CONTROLLERS:
+            for ctrl in setup.controllers:
                 tr = runs[f"{kind}/{ctrl}"]
                 ax.plot(
                     *_thinned(tr.time, tr.signals[signal] * scale),
@@ -646,7 +701,7 @@ def _write_figures(
             ax.axhline(setup.set_point_deg, color="k", lw=0.8, alpha=0.5, label="set point")
         ax.set_xlabel("time (s)")
         ax.set_ylabel(ylabel)
-        ax.set_title("MPC (line) vs PI (dashed)")
+        ax.set_title(_comparison_title(setup.controllers))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
         save(fig, fig_name, cols)
@@ -791,22 +846,41 @@ def _paragraphs(
     ):
         parts = []
         for kind in plants:
-            for ctrl in PAPER_CONTROLLERS if fig != "fig8_mpc_voltages" else (_MPC,):
+            for ctrl in setup.controllers if fig != "fig8_mpc_voltages" else (_MPC,):
                 m = metrics[f"{kind}/{ctrl}"]
                 vals = ", ".join(f"{k} = {_fmt(m[k])}" for k in keys)
                 parts.append(f"{_label(ctrl)} on the {_plant_label(kind, setup)}: {vals}")
         text[fig] = "; ".join(parts) + "."
         if fig == "fig7_tip_displacement":
             for kind in plants:
-                mpc, pi = (metrics[f"{kind}/{c}"] for c in PAPER_CONTROLLERS)
-                if pi["residual_vibration_m"] > 0 and pi["peak_tip_deflection_m"] > 0:
+                mpc = metrics[f"{kind}/{_MPC}"]
+                ratios = []
+                for base in setup.controllers[1:]:
+                    b = metrics[f"{kind}/{base}"]
+                    if b["residual_vibration_m"] > 0 and b["peak_tip_deflection_m"] > 0:
+                        ratios.append(
+                            f"{mpc['peak_tip_deflection_m'] / b['peak_tip_deflection_m']:.2f} x "
+                            f"the {_label(base)}'s peak tip deflection and "
+                            f"{mpc['residual_vibration_m'] / b['residual_vibration_m']:.3f} x its "
+                            "residual vibration"
+                        )
+                if ratios:
                     text[fig] += (
-                        f" On the {_plant_label(kind, setup)} the MPC's peak tip deflection is "
-                        f"{mpc['peak_tip_deflection_m'] / pi['peak_tip_deflection_m']:.2f} x "
-                        f"the PI's and its residual vibration "
-                        f"{mpc['residual_vibration_m'] / pi['residual_vibration_m']:.3f} x."
+                        f" On the {_plant_label(kind, setup)} the MPC has "
+                        + "; ".join(ratios) + "."
                     )
+        if fig == "fig6_joint_angle" and setup.left_out:
+            text[fig] += "".join(
+                f" No {_label(b)} run: {why}." for b, why in setup.left_out.items()
+            )
     return text
+
+
+def _comparison_title(controllers: Sequence[str]) -> str:
+    """Figs. 6-7's title: ``"MPC (line) vs PI (dashed), PD (dotted)"``."""
+    names = {"-": "line", "--": "dashed", ":": "dotted"}
+    parts = [f"{_label(c)} ({names[_DASH[c]]})" for c in controllers]
+    return parts[0] + (" vs " + ", ".join(parts[1:]) if parts[1:] else "")
 
 
 def _step_text(
@@ -841,6 +915,12 @@ def _first_flexible_eigenvalue(model: AssumedModesModel) -> complex:
     return complex(oscillating[np.argmin(np.abs(oscillating))])
 
 
+def _baseline_text(baselines: Sequence[str]) -> str:
+    """``"the PI and the PD"``, ``"no baseline"``."""
+    names = [f"the {_label(b)}" for b in baselines]
+    return " and ".join(names) if names else "no baseline"
+
+
 def _summary_markdown(summary: dict[str, Any]) -> str:
     setup = summary["setup"]
     lines = [
@@ -854,6 +934,7 @@ def _summary_markdown(summary: dict[str, Any]) -> str:
         )
         + f"Ts = {setup['Ts']} s, p = {setup['p']}, m = {setup['m']}, "
         f"MPC tuning {setup['tuning']!r}, "
+        f"compared with {_baseline_text(setup['controllers'][1:])}, "
         f"{setup['predictor_modes']}-mode predictor, {setup['process_modes']}-mode reduced "
         f"process, set point {setup['set_point_deg']} deg. Plants: {', '.join(summary['plants'])}. "
         f"Wall time {summary['wall_time_s']:.1f} s.",

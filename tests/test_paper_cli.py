@@ -125,8 +125,9 @@ def test_paper_progress_bar_counts_runs_and_samples(tmp_path, capsys) -> None:
     out = tmp_path / "paper"
     assert main(["paper", "--plant", "reduced", "--duration", "0.5", "--out", str(out)]) == 0
     err = capsys.readouterr().err
-    # 4 runs of 50 samples on one plant; the final state of the one tqdm bar.
-    assert "200/200" in err and "4 done, 0 failed" in err
+    # 5 runs of 50 samples on one plant (2 open loop; MPC, PI, PD); the final state of the
+    # one tqdm bar.
+    assert "250/250" in err and "5 done, 0 failed" in err
     assert err.rstrip().endswith(f"results in {out}")
 
 
@@ -134,7 +135,7 @@ def test_the_paper_controllers_are_built_as_before(paper_rig) -> None:
     # studies.build against the direct construction through studies.controllers (the one
     # place where controller settings come from the rig): the same first moves.
     from reduced_model import AssumedModesModel
-    from studies.controllers import make_mpc, make_pi
+    from studies.controllers import make_mpc, make_pd, make_pi
     from studies.paper import PaperSetup, make_paper_controllers
 
     setup = PaperSetup(paper_rig)
@@ -142,9 +143,11 @@ def test_the_paper_controllers_are_built_as_before(paper_rig) -> None:
     direct = {
         "mpc": make_mpc(paper_rig, AssumedModesModel(paper_rig, 1).discretize(0.01), p=70, m=5),
         "pi": make_pi(paper_rig, 0.01),
+        "pd": make_pd(paper_rig, 0.01),
     }
+    assert list(built) == ["mpc", "pi", "pd"]
     y = np.array([0.0, 0.0])
-    for name in ("mpc", "pi"):
+    for name in ("mpc", "pi", "pd"):
         built[name].reset()
         direct[name].reset()
         for _ in range(3):
@@ -210,9 +213,6 @@ def test_paper_job_on_a_film_less_rig_on_the_fem(tmp_path) -> None:
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        # The PI's symmetric optimum needs B_m > 0 (studies.controllers.make_pi): refused
-        # before any output is written.
-        ('base = "paper"\n[hub]\nfriction = 0.0\n', "error: hub.friction: the PI baseline's"),
         # A partial file without base no longer takes the paper's rig silently.
         ("[hub]\nfriction = 0.5\n", "error: beam: missing from the rig file"),
         ("[beam]\nlength = 0.5\n", "error: beam.density: missing from the rig file"),
@@ -223,6 +223,64 @@ def test_rigs_the_paper_job_refuses_are_one_line_errors(tmp_path, capsys, text, 
     rig.write_text(text)
     out = tmp_path / "paper"
     assert main(["paper", "--plant", "reduced", "--config", str(rig), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message) and err.count("\n") == 1 and "Traceback" not in err
+    assert not out.exists()
+
+
+FRICTIONLESS = 'base = "paper"\n[hub]\nfriction = 0.0\n'
+
+
+def test_the_paper_job_compares_the_mpc_with_the_pi_and_the_pd(tmp_path) -> None:
+    """Issue 21 item 3: the PD baseline beside the paper's PI; on a rig without viscous
+    friction (the PI's symmetric optimum needs B_m > 0) the default leaves the PI out and
+    says why, where the job used to refuse the rig."""
+    out = tmp_path / "paper"
+    argv = ["paper", "--plant", "reduced", "--duration", "3", "--quiet"]
+    assert main([*argv, "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["setup"]["controllers"] == ["mpc", "pi", "pd"]
+    assert sorted(summary["metrics"]) == ["reduced/mpc", "reduced/pd", "reduced/pi"]
+    pd = summary["metrics"]["reduced/pd"]
+    # The PD's rule (critically damped at a third of the first clamped mode) settles the
+    # paper's move without the PI's 35 % overshoot (docs/controller.md: 1.80 s, 0.008 %).
+    assert pd["overshoot_percent"] < 0.1 and pd["settling_time_s"] == pytest.approx(1.80, abs=0.05)
+    text = summary["paragraphs"]["fig7_tip_displacement"]
+    assert "the PI's peak tip deflection" in text and "the PD's peak tip deflection" in text
+    from studies.paper import _comparison_title  # Figs. 6-7's title
+
+    assert _comparison_title(("mpc", "pi", "pd")) == "MPC (line) vs PI (dashed), PD (dotted)"
+    assert "compared with the PI and the PD" in (out / "summary.md").read_text()
+    header = (out / "fig6_joint_angle.csv").read_text().splitlines()[0]
+    assert "reduced_pd_theta" in header
+
+    rig = tmp_path / "frictionless.toml"
+    rig.write_text(FRICTIONLESS)
+    bare = tmp_path / "bare"
+    argv = ["paper", "--plant", "reduced", "--duration", "3", "--config", str(rig), "--quiet"]
+    assert main([*argv, "--out", str(bare)]) == 0
+    summary = json.loads((bare / "summary.json").read_text())
+    assert summary["setup"]["controllers"] == ["mpc", "pd"]
+    assert "viscous friction" in summary["left_out"]["pi"]
+    assert "No PI run: the rig has no viscous friction" in summary["paragraphs"]["fig6_joint_angle"]
+    assert summary["metrics"]["reduced/pd"]["overshoot_percent"] < 0.1
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        # An explicit PI on a rig without viscous friction: the PI's own error, up front.
+        (["--config", "{rig}", "--baselines", "pi"], "error: hub.friction: the PI baseline's"),
+        (["--baselines", "pi,lqr"], "error: --baselines: must be a list of distinct names"),
+        (["--baselines", "pd,pd"], "error: --baselines: must be a list of distinct names"),
+    ],
+)
+def test_baselines_the_paper_job_refuses(tmp_path, capsys, args, message) -> None:
+    rig = tmp_path / "frictionless.toml"
+    rig.write_text(FRICTIONLESS)
+    out = tmp_path / "paper"
+    argv = ["paper", "--plant", "reduced", "--out", str(out), *(a.format(rig=rig) for a in args)]
+    assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith(message) and err.count("\n") == 1 and "Traceback" not in err
     assert not out.exists()

@@ -145,11 +145,11 @@ def test_the_paper_job_under_a_signal_keeps_its_finished_runs(tmp_path, signum, 
         _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err
     finished = sorted(p.stem for p in runs.glob("*.npz"))
-    assert 2 <= len(finished) < 4
+    assert 2 <= len(finished) < 5  # 2 open loop, then the MPC, the PI and the PD
     assert "Traceback" not in err
     line = err.strip().splitlines()[-1]
     assert line == (
-        f"interrupted by {signal.Signals(signum).name} after {len(finished)} of 4 runs: "
+        f"interrupted by {signal.Signals(signum).name} after {len(finished)} of 5 runs: "
         f"{out / 'paper.rrd'} and {runs} hold the {len(finished)} finished run(s); the "
         "figures and summary were not written (re-run the command for them)"
     )
