@@ -6,6 +6,7 @@ studies behind the default step size and Newton settings.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -117,6 +118,13 @@ DEFAULT_REUSE_PATTERN = True
 #: Cable2D reduced Gauss integration (useReducedOrderIntegration = 1).
 DEFAULT_REDUCED_INTEGRATION = True
 
+#: An amplifier's slew ramp that ends inside a plant step is integrated in at least this
+#: many integrator steps, the last ending where the ramp ends (docs/fem_plant.md,
+#: "Amplifier dynamics"). Generalized-alpha sees each step's load at its end, a(t_{n+1}):
+#: a 0.4 ms piezo ramp (200 V at 5e5 V/s) inside the 1 ms steps after the post-jump piece
+#: was applied as if it ramped over 1.1 ms, which doubled the slew's effect on v_oc
+#: (6.3e-6 V RMS over a 2 s 200 V step, against 3.2e-6 V at the converged settings).
+RAMP_STEPS = 4
 _DRIVES = ("motor", "prescribed")
 _JUMP_SPLITS = ("first", "step")
 #: The solver settings before issue 24's speed work (docs/fem_plant.md, "Solver settings"),
@@ -790,11 +798,14 @@ class FemPlant:
         if loads is None:  # pragma: no cover - built whenever the amplifiers have dynamics
             raise RunError("amplifier loads missing: the plant was built without dynamics")
         loads.set(self.time, response.parameters())
-        for t0, t1, n_steps in self._plan(dt):
+        ramp_ends = self.amplifier.switch_times(self.u, command)  # 0: no ramp
+        for t0, t1, n_steps in self._plan(dt, ramp_ends=[float(r) for r in ramp_ends if r > 0]):
             self._advance(t0, t1, n_steps)
         return np.array(response(dt))
 
-    def _plan(self, dt: float) -> list[tuple[float, float, int]]:
+    def _plan(
+        self, dt: float, ramp_ends: Sequence[float] = ()
+    ) -> list[tuple[float, float, int]]:
         """The integrator steps of one ``step``, as (t_start, t_end, equal steps) groups.
 
         First what is left of the post-jump zone (``_split_left``) in pieces of at most
@@ -803,7 +814,10 @@ class FemPlant:
         zone left for the next call is at least one piece (a 3e-5 s zone remainder followed
         by 2 ms steps was the 8.03 ms delay's instability). And no step longer than
         ``MAX_STEP_GROWTH`` times the shortest of the last ``STEP_GROWTH_WINDOW`` steps:
-        after a short call the steps grow in stages of that factor.
+        after a short call the steps grow in stages of that factor. ``ramp_ends`` (s from
+        the step's start): where the amplifiers' slew ramps end; a step boundary at each
+        one inside the step, and every step before it at most ``1 / RAMP_STEPS`` of that
+        ramp (never below ``min_step``).
         """
         t = self.time
         piece = self.step_size / self._zone_pieces
@@ -820,6 +834,9 @@ class FemPlant:
             parts.append((t, t + zone, piece))
         if dt - zone > 0.0:
             parts.append((t + zone, t + dt, self.step_size))
+        cuts = sorted(r for r in set(ramp_ends) if self.min_step <= r)
+        if cuts:
+            parts = self._cut_at_ramp_ends(parts, t, cuts)
         groups = []
         recent = self._recent_steps
         for start, end, longest in parts:
@@ -838,6 +855,24 @@ class FemPlant:
                     break
                 start = stop
         return groups
+
+    def _cut_at_ramp_ends(
+        self, parts: list[tuple[float, float, float]], t: float, cuts: list[float]
+    ) -> list[tuple[float, float, float]]:
+        """``parts`` (start, end, longest step) cut at ``t + cut`` for each ramp end inside
+        them (not within ``min_step`` of an edge: no sliver), and inside a ramp the
+        longest step capped at ``RAMP_STEPS`` steps of the shortest ramp still running."""
+        out = []
+        for start, end, longest in parts:
+            inner = [t + c for c in cuts if start + self.min_step < t + c < end - self.min_step]
+            edges = [start, *inner, end]
+            for a, b in itertools.pairwise(edges):
+                running = [c for c in cuts if t + c >= b - self.min_step]
+                cap = longest
+                if running:
+                    cap = min(longest, max(running[0] / RAMP_STEPS, self.min_step))
+                out.append((a, b, cap))
+        return out
 
     def _advance(self, t_start: float, t_end: float, n_steps: int) -> None:
         """Advance Exudyn from ``t_start`` to ``t_end`` (s) in ``n_steps`` equal steps."""

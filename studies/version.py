@@ -24,10 +24,17 @@ History
     elements, the fast Exudyn module, the first step after an input jump split by the
     jump's size. FEM numbers move within the accuracy contract (tip and v_oc within 0.12 %
     of a converged reference); the reduced process and the controllers are unchanged.
+3 (2026-12-24)
+    The FEM truth integrates an amplifier's slew ramp that ends inside a plant step with a
+    step boundary at the ramp's end and at least ``RAMP_STEPS`` steps over it
+    (``fem_plant.plant``): the typical piezo amplifier's 0.4 ms ramp had been applied as if
+    it lasted 1.1 ms. Only FEM runs with a finite slew rate change (the shipped study
+    ``imperfections``); against the FEM's exactly stepped linearization the typical
+    amplifier's error falls from 1.13 to 0.30 % of v_oc (docs/fem_plant.md).
 """
 
 from __future__ import annotations
 
 __all__ = ["MODEL_VERSION"]
 
-MODEL_VERSION = 2
+MODEL_VERSION = 3

@@ -334,6 +334,34 @@ def test_fem_matches_its_linearization_stepped_exactly_with_the_amplifier(paper_
     assert np.all(errors < 0.025), errors
 
 
+def test_fem_resolves_a_slew_ramp_shorter_than_its_step(paper_rig):
+    # The typical piezo driver (TYPICAL_AMPLIFIER_DYNAMICS: 1e-5 s, 5e5 V/s): a +-200 V
+    # command ramps for up to 0.8 ms, less than one 2 ms integrator step. Reference: the
+    # FEM's own linearization stepped exactly (as above). Without the step boundary at the
+    # ramp's end (fem_plant.plant.RAMP_STEPS) the error was 1.64 % (tip) and 1.13 % (v_oc),
+    # the ramp applied as if it lasted 1.1 ms; with it 0.44 % and 0.30 % (measured).
+    # Tolerance 0.6 %: above the measured 0.44 %, below the 1.13 % of the old handling.
+    pytest.importorskip("exudyn")
+    from fem_plant.plant import FemPlant
+
+    rig = _rig(paper_rig, piezo_time_constant=1e-5, piezo_slew_rate=5e5)
+    plant = FemPlant(rig, drive="prescribed", n_elements=8)
+    outputs = ("tip_deflection", "v_oc")
+    a, b, c = _linearized_state_space(plant.linearized("clamped", outputs))
+    stepper = AmplifiedLinearStep(a, b, AmplifierDynamics(rig.amplifier))
+    rng = np.random.default_rng(0)
+    x, amp = np.zeros(a.shape[0]), np.zeros(2)
+    fem, lin = [], []
+    for v_p in rng.uniform(-200.0, 200.0, 30):
+        x, amp = stepper.step(x, amp, np.array([0.0, v_p]), 0.01)
+        plant.step([0.0, v_p], 0.01)
+        lin.append(c @ x)
+        fem.append([plant.signals[k] for k in outputs])
+    fem, lin = np.array(fem), np.array(lin)
+    errors = np.max(np.abs(fem - lin), axis=0) / np.max(np.abs(lin), axis=0)
+    assert np.all(errors < 6e-3), errors
+
+
 def test_linear_plant_lag_reaches_63_percent_after_one_time_constant(paper_rig):
     # Reference: the first-order step response, at the plant level: after one step of
     # length tau the reported v_m is c (1 - 1/e) (exact to round-off).

@@ -66,6 +66,9 @@ REFERENCE = {
         },
     },
 }
+#: Version 3 moved only FEM runs with a finite amplifier slew rate (the ramp's step
+#: boundary); these three have ideal amplifiers, and their numbers are version 2's.
+REFERENCE[3] = REFERENCE[2]
 RUNS = {
     "52a4a1e933b1": {"plant": "reduced", "manoeuvre": {"duration": 2.0}},
     "62b435840f78": {"manoeuvre": {"duration": 1.0}},
