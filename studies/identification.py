@@ -30,6 +30,7 @@ null space of J) is named in an :class:`IdentificationError`.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from collections.abc import Sequence
@@ -55,6 +56,7 @@ __all__ = [
     "Parameter",
     "damped_modes",
     "fem_free_modes",
+    "identified_rig",
     "identify",
     "noise_floor",
 ]
@@ -841,3 +843,46 @@ class _Fit:
             warnings=notes,
             n_evaluations=self.count,
         )
+
+
+@functools.lru_cache(maxsize=16)
+def identified_rig(
+    truth: RigSpec, datasheet: RigSpec, *, seed: int = 0, Ts: float = 0.01, delay: float = 0.0
+) -> RigSpec:
+    """The rig a designer identifies on ``truth`` from its data sheet (issue 23's study).
+
+    The recommended tests (:class:`studies.experiment.ExperimentSpec`: a motor pulse and
+    an actuator step of 5 s each, the default noise and 16-bit ADCs) run on the FEM truth
+    at the run's sample time and loop delay, with noise seed ``seed``; :func:`identify`
+    with its defaults, started from ``datasheet``, fits them. Remembered per process:
+    every case of a study with the same truth identifies it once.
+
+    Parameters
+    ----------
+    truth : RigSpec
+        The rig as built (imperfections included).
+    datasheet : RigSpec
+        What the designer starts from.
+    seed : int
+        Noise seed of the tests.
+    Ts, delay : float
+        The loop's sample time and computational delay, s.
+
+    Returns
+    -------
+    RigSpec
+        The identified rig (:attr:`IdentificationResult.rig`).
+
+    Raises
+    ------
+    IdentificationError
+        The fit failed (named by :func:`identify`).
+    """
+    from studies.experiment import ExperimentSpec, run_experiment
+
+    data = run_experiment(truth, ExperimentSpec(Ts=Ts, delay=delay, seed=seed))
+    with warnings.catch_warnings():
+        # Correlated parameters are expected on these tests (docs/identification.md); the
+        # fit's own errors still raise.
+        warnings.simplefilter("ignore")
+        return identify(data, datasheet).rig

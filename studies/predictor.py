@@ -16,10 +16,17 @@ from typing import Any
 
 from fem_plant.rig import RigSpec, RigSpecError
 from mpc.errors import InputError
-from mpc.validation import check_choice, check_flag, check_real, type_error
+from mpc.validation import check_choice, check_flag, check_integer, check_real, type_error
 from studies.settings import FrozenDict, Settings, param
 
-__all__ = ["PARAMETER_ERRORS", "ParameterError", "PredictorSpec", "predictor_rig"]
+__all__ = ["PARAMETER_ERRORS", "SOURCES", "ParameterError", "PredictorSpec", "predictor_rig"]
+
+#: Where the designer's rig comes from (``predictor.source``, issue 23): the truth itself
+#: with the assumed ``errors`` (the default: the designer knows the rig as built, up to its
+#: errors), the rig's data sheet (``datasheet``: the study's ``rig`` file), or the rig
+#: identified from tests on the truth, started from the data sheet (``identified``:
+#: :func:`studies.identification.identified_rig`).
+SOURCES = ("truth", "datasheet", "identified")
 
 
 @dataclass(frozen=True)
@@ -158,7 +165,16 @@ class PredictorSpec(Settings):
         the rig's is a payload unknown to the controller.
     errors : mapping of str to float
         Relative errors of the :data:`PARAMETER_ERRORS` parameters against the truth, every
-        one listed (0 where not given).
+        one listed (0 where not given); against the data sheet with ``source =
+        "datasheet"``; none with ``"identified"``.
+    source : str
+        One of :data:`SOURCES`: the rig the design starts from.
+    datasheet : RigSpec or None
+        The data sheet of ``source = "datasheet"`` and ``"identified"``: filled in from the
+        run's ``rig`` (a study's ``rig`` file, else the paper's rig) when not given
+        (:meth:`studies.run.RunSpec.from_dict`); ignored (None) with ``source = "truth"``.
+    identification_seed : int
+        The noise seed of the identification tests (``source = "identified"``).
     """
 
     n_modes: int = field(default=1, metadata=param("predictor modes"))
@@ -170,6 +186,9 @@ class PredictorSpec(Settings):
     film_mechanics: bool = field(default=False, metadata=param("films known to the predictor (I6)"))
     tip_mass: float = field(default=0.0, metadata=param("tip mass assumed by the predictor", "kg"))
     errors: Mapping[str, float] = field(default_factory=FrozenDict)
+    source: str = field(default="truth", metadata=param("design rig (truth/datasheet/identified)"))
+    datasheet: RigSpec | None = field(default=None, metadata=param("data sheet of the design"))
+    identification_seed: int = field(default=0, metadata=param("identification tests' seed"))
 
     def __post_init__(self) -> None:
         from reduced_model import COUPLINGS, DAMPINGS, check_modes  # the model's own rules
@@ -205,12 +224,46 @@ class PredictorSpec(Settings):
                 )
             normal[name] = value
         put(self, "errors", FrozenDict(normal))
+        put(self, "source", check_choice("source", self.source, SOURCES))
+        seed = check_integer("identification_seed", self.identification_seed, minimum=0,
+                             type_error=type_error)  # fmt: skip
+        put(self, "identification_seed", seed)
+        sheet = self.datasheet
+        if self.source == "truth":
+            sheet = None  # the truth's design reads no data sheet
+        elif isinstance(sheet, Mapping):
+            try:
+                sheet = RigSpec.paper().replace(**sheet)  # a whole rig, as to_dict writes it
+            except RigSpecError as err:
+                raise InputError(f"datasheet.{err}") from None
+        elif sheet is not None and not isinstance(sheet, RigSpec):
+            raise InputError(f"datasheet: must be a rig (a table), got {sheet!r}")
+        put(self, "datasheet", sheet)
+        if self.source == "identified" and any(normal.values()):
+            wrong = {k: v for k, v in normal.items() if v}
+            raise InputError(
+                f"errors: an identified predictor has no assumed errors (its values are the "
+                f"fit's), got {wrong}"
+            )
 
-    def rig(self, truth: RigSpec) -> RigSpec:
-        """The rig the designer believes (:func:`predictor_rig`): ``truth`` with this
-        predictor's tip mass, film mechanics and errors."""
+    def rig(self, truth: RigSpec, identified: RigSpec | None = None) -> RigSpec:
+        """The rig the designer believes (:func:`predictor_rig`): the design's starting
+        rig (``truth``; the data sheet; ``identified``, the identified rig, for ``source =
+        "identified"``) with this predictor's tip mass, film mechanics and errors."""
+        start = truth
+        if self.source != "truth":
+            if self.datasheet is None:
+                raise InputError(
+                    f"datasheet: source = {self.source!r} needs the rig's data sheet (the "
+                    "study's rig file), got none"
+                )
+            start = self.datasheet
+        if self.source == "identified":
+            if identified is None:
+                raise InputError("source: 'identified' needs the identified rig")
+            start = identified
         return predictor_rig(
-            truth, self.errors, tip_mass=self.tip_mass, film_mechanics=self.film_mechanics
+            start, self.errors, tip_mass=self.tip_mass, film_mechanics=self.film_mechanics
         )
 
     @classmethod

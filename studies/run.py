@@ -418,7 +418,13 @@ class RunSpec:
                     f"{name}: must be a {cls.__name__}, got {type(getattr(self, name)).__name__}"
                 )
         try:
-            rig = _predictor_rig(self.predictor, self.truth)
+            if self.predictor.source == "identified":
+                # Identified when first needed (tests on the FEM truth and a fit: seconds);
+                # the data sheet it starts from is checked now, as the design's rig.
+                self.predictor.rig(self.truth, identified=self.predictor.datasheet)
+                rig = None
+            else:
+                rig = _predictor_rig(self.predictor, self.truth)
         except InputError as err:
             raise under("predictor", err) from None
         object.__setattr__(self, "_predictor_rig", rig)
@@ -448,8 +454,29 @@ class RunSpec:
     # ------------------------------------------------------------------ derived
     @property
     def predictor_rig(self) -> RigSpec:
-        """The rig the designer believes (:meth:`PredictorSpec.rig` of the truth)."""
-        return self._predictor_rig  # type: ignore[attr-defined,no-any-return]
+        """The rig the designer believes (:meth:`PredictorSpec.rig` of the truth; with
+        ``predictor.source = "identified"`` the rig identified from the tests on the
+        truth, computed the first time it is asked for)."""
+        rig = self._predictor_rig  # type: ignore[attr-defined]
+        if rig is None:
+            from studies.identification import identified_rig
+
+            found = identified_rig(
+                self.truth,
+                self.predictor.datasheet,  # type: ignore[arg-type]
+                seed=self.predictor.identification_seed,
+                Ts=self.controller.Ts,
+                delay=self.loop.delay,
+            )
+            rig = self.predictor.rig(self.truth, identified=found)
+            object.__setattr__(self, "_predictor_rig", rig)
+        return rig  # type: ignore[no-any-return]
+
+    @property
+    def base_rig(self) -> RigSpec | None:
+        """The rig the run was started from (a study's ``rig`` file; None: the paper's),
+        the data sheet of a predictor with ``source = "datasheet"`` or ``"identified"``."""
+        return self.__dict__.get("_base_rig")
 
     @property
     def theta_ref(self) -> float:
@@ -523,21 +550,27 @@ class RunSpec:
             if not isinstance(truth, RigSpec):
                 truth = truth_rig(truth, rig)
             data = {**data, "truth": truth, "predictor": predictor}
-        return cls._build(data, {})
+        run = cls._build(data, {}, rig)
+        return run
 
     @classmethod
-    def _build(cls, data: Mapping[str, Any], keep: Mapping[str, Any]) -> RunSpec:
-        """The run of ``data``'s parts, reusing the built parts in ``keep``."""
+    def _build(
+        cls, data: Mapping[str, Any], keep: Mapping[str, Any], base: RigSpec | None = None
+    ) -> RunSpec:
+        """The run of ``data``'s parts, reusing the built parts in ``keep``; ``base`` is the
+        rig the run starts from (the data sheet of a predictor that reads one)."""
         builders = {
             "plant": lambda: PlantSpec.from_dict(data),
             "truth": lambda: truth_rig(data.get("truth", {})),
-            "predictor": lambda: _part(PredictorSpec, data, "predictor"),
+            "predictor": lambda: _with_datasheet(_part(PredictorSpec, data, "predictor"), base),
             "controller": lambda: ControllerSpec.from_dict(data.get("controller", {})),
             "manoeuvre": lambda: _part(ManoeuvreSpec, data, "manoeuvre"),
             "loop": lambda: _part(LoopSpec, data, "loop"),
         }
         parts = {name: keep[name] if name in keep else make() for name, make in builders.items()}
-        return cls(**parts)
+        run = cls(**parts)
+        object.__setattr__(run, "_base_rig", base)
+        return run
 
     def with_changes(self, changes: Mapping[str, Any]) -> RunSpec:
         """A new run with some dotted keys set (``{"controller.kind": "pi",
@@ -573,7 +606,7 @@ class RunSpec:
                 raise InputError(f"truth.{err}") from None
             except TypeError as err:
                 raise InputTypeError(f"truth: {err}; got {truth_changes!r}") from None
-        new = type(self)._build(data, keep)
+        new = type(self)._build(data, keep, self.base_rig)
         # The dict form of every part the changes left alone is this run's.
         same = [name for name in keep if name != "truth" or not truth_changes]
         new.__dict__["_parts"] = {
@@ -599,6 +632,14 @@ def _defaults(plant_kind: str, controller_kind: str) -> dict[str, Any]:
         "manoeuvre": ManoeuvreSpec().to_dict(),
         "loop": LoopSpec().to_dict(),
     }
+
+
+def _with_datasheet(predictor: PredictorSpec, base: RigSpec | None) -> PredictorSpec:
+    """``predictor`` with the run's data sheet filled in where its source reads one and
+    none is given (``base``; None: the paper's rig)."""
+    if predictor.source == "truth" or predictor.datasheet is not None:
+        return predictor
+    return predictor.replace(datasheet=RigSpec.paper() if base is None else base)
 
 
 @lru_cache(maxsize=256)

@@ -27,6 +27,7 @@ from studies.mismatch.report.analysis import (
     ranked_metrics,
     stability_boundaries,
 )
+from studies.mismatch.report.designs import design_comparison
 from studies.mismatch.report.figures import heatmap_figure, sensitivity_figure
 from studies.mismatch.report.findings import findings
 from studies.mismatch.report.parameters import Parameter, fill_defaults, study_parameters
@@ -415,9 +416,11 @@ def write_report(results_dir: str | Path, *_legacy: Any, recording: bool = True)
         "[cases.csv](cases.csv), or `studies.mismatch.load_results(folder)` (a pandas "
         "DataFrame read from [results.parquet](results.parquet)).",
         "",
-        "## Sensitivity",
-        "",
     ]
+    designs = design_comparison(table, params, metrics)
+    if designs:
+        md += ["## Designs against the exact truth's", "", *designs, ""]
+    md += ["## Sensitivity", ""]
     if sensitivity:
         md += [
             "Each report metric against each varied parameter, ok cases only on the lines; "
