@@ -63,7 +63,7 @@ def _runs(out: Path) -> dict[str, Trajectory]:
     order = [
         f"{p}/{r}"
         for p in ("reduced", "fem")
-        for r in ("open_loop_motor", "open_loop_actuator", "mpc", "pi")
+        for r in ("open_loop_motor", "open_loop_actuator", "mpc", "pi", "pd")
     ]
     return {k: Trajectory.load(out / "runs" / f"{k.replace('/', '_')}.npz") for k in order}
 
@@ -175,7 +175,7 @@ def test_the_viewer_shows_the_blueprint_views(opened, viewer):
     assert set(shown) == expected
     assert all(not v.reports for v in shown.values()), {n: v.reports for n, v in shown.items()}
     assert set(viewer.tabs()) == {
-        "Manoeuvre: MPC vs PI",
+        "Manoeuvre: MPC vs PI vs PD",  # the paper job's baselines (issue 21 item 3)
         "Open-loop tests",
         "MPC predictions",
         "Solver",
