@@ -143,7 +143,9 @@ def build_controller(run: RunSpec, predictor: AssumedModesModel | None = None) -
     run = _check_run(run)
     ctrl = run.controller
     model = build_predictor(run) if predictor is None else predictor
-    return ctrl.entry.build(ControllerContext(run.predictor_rig, model, ctrl.Ts, ctrl.settings))
+    return ctrl.entry.build(
+        ControllerContext(run.predictor_rig, model, ctrl.Ts, ctrl.settings, run.theta_ref)
+    )
 
 
 def build_run(run: RunSpec, *, memory: bool = True) -> BuiltRun:
@@ -179,6 +181,8 @@ def build_run(run: RunSpec, *, memory: bool = True) -> BuiltRun:
             return at_rest(theta_r(t))
 
         preview = ctrl.entry.preview(ctrl.settings)
+        if preview is None:  # a horizon the design derived (the MPC's p = None)
+            preview = int(controller.design.p)  # type: ignore[attr-defined]
     else:
         reference = at_rest(run.theta_ref)
         preview = 0

@@ -31,10 +31,17 @@ def _folder(text: str) -> Path:
 _PAPER_OPTIONS = (
     ("--set-point", "set_point_deg", float, "DEG", "positioning set point in degrees (57)"),
     ("--ts", "Ts", float, "S", "controller sample time in s (0.01)"),
-    ("--horizon", "p", int, "P", "MPC prediction horizon in samples (70)"),
+    (
+        "--horizon", "p", int, "P",
+        "MPC prediction horizon in samples (derived by G5's rule: 70 on the paper's rig)",
+    ),
     ("--control-horizon", "m", int, "M", "MPC control horizon in samples (5)"),
     ("--tuning", "tuning", str, "NAME", "MPC tuning: balanced or robust (balanced)"),
-    ("--predictor-modes", "predictor_modes", int, "N", "flexible modes of the MPC's model (1)"),
+    (
+        "--predictor-modes", "predictor_modes", int, "N",
+        "flexible modes of the MPC's model (derived: every free-hub mode of at least 20 "
+        "samples per period, at least 1: 1 on the paper's rig)",
+    ),
     (
         "--motor-step", "motor_step_voltage", float, "V",
         "open-loop motor step in V (80 %% of the rig's motor limit: the paper's 40 V of 50 V)",

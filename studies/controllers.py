@@ -24,7 +24,7 @@ import numpy as np
 from fem_plant.errors import InputError, InputTypeError
 from fem_plant.rig import EncoderSpec, RigSpec
 from mpc import KalmanEstimator, LinearMPC, MPCError, PDController, PIController
-from mpc.defaults import HORIZON_M, HORIZON_P
+from mpc.defaults import HORIZON_M
 from mpc.pd import PD_BANDWIDTH_RATIO, PD_DAMPING, PD_FILTER_RATIO
 
 __all__ = [
@@ -64,6 +64,18 @@ class MPCTuning:
     input_disturbance_fraction : float
         Noise driving the v_m input integrator, fraction of the motor amplifier span per
         sample.
+    tip_scale_fraction : float
+        On a rig that measures no vibration, the scale of the predicted tip deflection that
+        takes v_oc's place in the cost (:func:`studies.mpc_design.vibration_output`), as a
+        fraction of the link length: the tip deflection the tuning's v_oc scale stands for
+        on the paper's rig (v_oc_scale_fraction x 0.0777 V x 2.507 m/V of the first mode,
+        over L = 1 m: 0.0838 balanced, 0.0711 robust).
+    unmeasured_terminal_weight : float
+        The terminal weight on such a rig (1: the whole infinite-horizon tail). Where no
+        sensor shows the vibration, what the horizon leaves ringing is seen by nothing but
+        the tail; the tunings' own terminal weights were chosen with the paper's measured
+        v_oc (docs/controller.md, "The design procedure": 0.095 leaves the film-less rigs
+        1.3 to 4 % overshoot, 1 at most 0.56 %).
     """
 
     move_weights: tuple[float, float]
@@ -73,6 +85,21 @@ class MPCTuning:
     sensor_noise_fraction: float
     input_noise_fraction: float
     input_disturbance_fraction: float
+    tip_scale_fraction: float = 0.0838
+    unmeasured_terminal_weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (
+            math.isfinite(self.unmeasured_terminal_weight) and self.unmeasured_terminal_weight >= 0
+        ):
+            raise InputError(
+                "unmeasured_terminal_weight: must be >= 0 and finite, got "
+                f"{self.unmeasured_terminal_weight!r}"
+            )
+        if not (math.isfinite(self.tip_scale_fraction) and self.tip_scale_fraction > 0):
+            raise InputError(
+                f"tip_scale_fraction: must be positive and finite, got {self.tip_scale_fraction!r}"
+            )
 
 
 #: The two tunings, both by documented criteria (docs/controller.md, "Defaults that hold
@@ -96,6 +123,7 @@ TUNINGS: Mapping[str, MPCTuning] = MappingProxyType(
             sensor_noise_fraction=0.01,
             input_noise_fraction=0.027,
             input_disturbance_fraction=0.009,
+            tip_scale_fraction=0.0838,
         ),
         "robust": MPCTuning(
             move_weights=(0.3, 0.55),
@@ -105,6 +133,7 @@ TUNINGS: Mapping[str, MPCTuning] = MappingProxyType(
             sensor_noise_fraction=0.01,
             input_noise_fraction=0.045,
             input_disturbance_fraction=0.005,
+            tip_scale_fraction=0.0711,
         ),
     }
 )
@@ -246,14 +275,29 @@ def make_mpc(
     rig: RigSpec,
     model: Any,
     *,
-    p: int = HORIZON_P,
+    p: int | None = None,
     m: int = HORIZON_M,
     output_weights: Any = None,
     move_weights: Any = None,
     tuning: str | MPCTuning = DEFAULT_TUNING,
+    set_point: float | None = None,
     **options: Any,
 ) -> LinearMPC:
-    """The paper's MPC on ``model`` with every rig-derived setting from ``rig``.
+    """The paper's MPC on ``model``, every setting derived from ``rig`` by a stated rule.
+
+    The design procedure (issue 21 item 1; docs/controller.md, "The design procedure";
+    :mod:`studies.mpc_design` holds each rule):
+
+    1. a rig that measures no vibration prices the predictor's tip deflection instead
+       (:func:`~studies.mpc_design.vibration_output`), scaled by the tuning's
+       ``tip_scale_fraction`` of the link length;
+    2. an input without effect is dropped (:func:`~studies.mpc_design.inputs_without_effect`);
+    3. the motor move weight is the tuning's on the rig's own scale
+       (:func:`~studies.mpc_design.move_weight_factor`, 1 on the paper's rig; G6);
+    4. the horizon p by G5's rule (:func:`~studies.mpc_design.design_horizon`);
+    5. the terminal cost only where its steady state is unique (the tuning's weight; on a
+       rig of rule 1 its ``unmeasured_terminal_weight``, the whole tail); otherwise 0, the
+       paper's cost (35), and the design record says why.
 
     Parameters
     ----------
@@ -264,61 +308,168 @@ def make_mpc(
         ``AssumedModesModel(rig, 1).discretize(0.01)``; on a rig with arrays (issue 20)
         its inputs and outputs are the rig's, ``rig.input_names`` and
         ``rig.output_names`` (``discretize``'s default).
-    p, m : int
-        Horizons, steps (the paper: 70, 5).
+    p : int, optional
+        Prediction horizon, steps; None: derived (G5's rule, 70 on the paper's rig).
+    m : int
+        Control horizon, steps (the paper: 5).
     output_weights, move_weights : array_like, optional
         W_y (n_y,) and W_du (n_u,) on scaled variables (None: 1 and the tuning's move
-        weights; an array actuator takes v_p's move weight).
+        weights, the motor's on the rig's scale; an array actuator takes v_p's).
     tuning : str or MPCTuning
         A name in :data:`TUNINGS` (default ``"balanced"``; ``"robust"`` for the largest
         robust decay) or an :class:`MPCTuning`: the move weights, the terminal weight and
         the filter's noise levels.
+    set_point : float, optional
+        The hub move the horizon is designed for, rad (None: G8's 57 degrees); only the
+        derived p depends on it.
     **options
-        Any other :class:`mpc.LinearMPC` argument (``du_min``, ``y_max``, ``solver``, ...);
-        given ones override the derived ones (``estimator`` replaces the Kalman filter).
+        Any other :class:`mpc.LinearMPC` argument (``du_min``, ``y_max``, ``solver``,
+        ``terminal_weight``, ...); given ones override the derived ones (``estimator``
+        replaces the Kalman filter).
 
     Returns
     -------
     LinearMPC
+        With ``design``, the :class:`~studies.mpc_design.MPCDesign` it was built with.
+
+    Raises
+    ------
+    InputError
+        Naming ``p``, ``m`` or ``set_point`` for a bad value.
 
     Notes
     -----
     On a rig without a film (docs/controller.md, "Rigs without films") the MPC keeps both
-    inputs and both outputs, as the plants do: without a sensor v_oc's scale and noise
-    level are :data:`SILENT_OUTPUT_SCALE` and its fraction (its row of C is zero, so they
-    change nothing); without an actuator v_p has no effect and stays at 0 V. The terminal
-    cost is built on the inputs and outputs that remain (:mod:`mpc.terminal`); with an
-    actuator but no sensor its steady state is not unique (v_p is free at rest and nothing
-    measures it), so the tuning's terminal weight is replaced by 0, the paper's cost (35),
-    unless ``terminal_weight`` is given. The same on a rig with sensor or actuator arrays
-    (issue 20) whose predictor's steady state is not unique (fewer modes than the films
-    need, e.g. one mode and two actuators: a transmission zero at z = 1).
+    inputs and both outputs, as the plants do. Without a vibration sensor v_oc's place in
+    the cost is the predicted tip deflection (rule 1), which the filter does not use; with a
+    film sensor but no actuator, v_p has no effect and is dropped (rule 2). An explicit
+    ``terminal_weight`` is used as given, and its error raised if the tail cannot be built.
     """
+    from mpc.validation import check_integer
+    from studies import mpc_design as rules
+
     rig = _check_rig(rig)
     tune = _tuning(tuning)
+    m = check_integer("m", m, minimum=1)
+    if p is not None:
+        p = check_integer("p", p, minimum=1)
+        if m > p:
+            raise InputError(f"m: must not exceed p = {p}, got {m}")
+    theta = rules.DESIGN_SET_POINT if set_point is None else set_point
+    if not (isinstance(theta, int | float) and math.isfinite(theta) and theta != 0.0):
+        raise InputError(f"set_point: must be a finite non-zero angle in rad, got {set_point!r}")
+
+    # 1. The vibration the cost prices (G6): measured, or the predictor's tip deflection.
+    tip_row = rules.vibration_output(rig, model)
+    if tip_row is not None:
+        model = _replace_matrices(model, C=_with_row(model.C, 1, tip_row))
     derived = _mpc_settings(rig, model, tune)
     est_options = derived.pop("estimator_options")
-    terminal_weight = tune.terminal_weight
-    if rig.has_actuator and not rig.has_sensor:
-        terminal_weight = 0.0  # the tail's steady state of v_p is not unique (Notes)
+    if tip_row is not None:
+        tip_scale = tune.tip_scale_fraction * rig.beam.length  # m of tip deflection
+        derived["output_scale"][1] = tip_scale
+        est_options["measurement_noise_std"][1] = rules.UNMEASURED_NOISE_FACTOR * tip_scale
+
+    # 2. Inputs that cannot move an output leave the prediction (and the tail).
+    dropped = rules.inputs_without_effect(model, derived["input_scale"], derived["output_scale"])
+    if dropped:
+        B = np.array(model.B, dtype=float)
+        B[:, dropped] = 0.0
+        model = _replace_matrices(model, B=B)
+
+    # 3. Weights on the rig's own scales.
+    factor = rules.move_weight_factor(rig)
+    if move_weights is None:
+        weights_u: Any = np.array(_move_weights(rig, tune), dtype=float)
+        weights_u[0] *= factor
+        weights_u = tuple(float(w) for w in weights_u)
+    else:
+        weights_u = move_weights
+    weights_y = np.ones(len(derived["output_scale"])) if output_weights is None else output_weights
+
+    # 4. The horizon (G5).
+    if p is None:
+        hub = rig.first_order_hub
+        torque = float(hub.torque_constant or 0.0) * min(
+            rig.amplifier.motor_voltage_max, -rig.amplifier.motor_voltage_min
+        )
+        move = rules.time_optimal_move(
+            abs(theta), rig.rigid_inertia, hub.friction, torque
+        ) + rules.linear_hub_settling_time(
+            model,
+            derived["input_scale"],
+            derived["output_scale"],
+            np.asarray(weights_y, dtype=float),
+            np.broadcast_to(np.asarray(weights_u, dtype=float), (len(derived["input_scale"]),)),
+        )
+        p, settling, rule = rules.design_horizon(
+            rules.hub_lag_settling_time(rig), move, float(model.Ts), m
+        )
+    else:
+        settling, rule = math.nan, "given"
+
+    # 5. The terminal cost where it is well defined.
+    given_terminal = "terminal_weight" in options
+    tail = tune.terminal_weight if tip_row is None else tune.unmeasured_terminal_weight
+    terminal_weight = float(options.pop("terminal_weight", tail))
     kwargs: dict[str, Any] = {**derived, "terminal_weight": terminal_weight, **options}
     if "estimator" not in options:
         kwargs["estimator"] = KalmanEstimator(model, **est_options)
-    weights = {
-        "output_weights": output_weights,
-        "move_weights": _move_weights(rig, tune) if move_weights is None else move_weights,
-    }
+    weights = {"output_weights": output_weights, "move_weights": weights_u}
+    note = ""
+    if given_terminal:
+        note = "given"
+    elif tip_row is not None and tail != tune.terminal_weight:
+        note = "the tuning's weight for a rig that measures no vibration"
     try:
-        return LinearMPC(model, p, m, **weights, **kwargs)
+        controller = LinearMPC(model, p, m, **weights, **kwargs)
     except MPCError as err:
-        # Arrays (issue 20): with fewer modes than piezo inputs (the paper job's 1-mode
-        # predictor and two actuators) the films' steady state is not unique, and the
-        # terminal cost cannot be built; the paper's cost (35) without it (Notes).
-        arrays = rig.sensors or rig.actuators
-        if not arrays or "terminal_weight" in options or "not unique" not in str(err):
+        if given_terminal or terminal_weight == 0.0 or not str(err).startswith("terminal_weight"):
             raise
-        kwargs["terminal_weight"] = 0.0
-        return LinearMPC(model, p, m, **weights, **kwargs)
+        # The tail's steady state is not unique (more inputs with an effect than outputs
+        # that read something, or a transmission zero at z = 1): the paper's cost (35).
+        note = "no terminal cost: " + str(err).removeprefix("terminal_weight: ")
+        terminal_weight = kwargs["terminal_weight"] = 0.0
+        controller = LinearMPC(model, p, m, **weights, **kwargs)
+    names = tuple(getattr(model, "input_names", ()) or rig.input_names)
+    controller.design = rules.MPCDesign(
+        p=int(p),
+        m=int(m),
+        hub_settling_time=float(settling),
+        horizon_rule=rule,
+        move_weights=tuple(float(w) for w in controller.problem.move_weights),
+        move_weight_factor=float(factor),
+        terminal_weight=float(terminal_weight),
+        terminal_note=note,
+        vibration_output="measured" if tip_row is None else "predicted tip deflection",
+        dropped_inputs=tuple(names[j] for j in dropped),
+    )
+    return controller
+
+
+def _with_row(C: Any, index: int, row: np.ndarray) -> np.ndarray:
+    """``C`` with row ``index`` replaced by ``row``."""
+    out = np.array(C, dtype=float)
+    out[index] = row
+    return out
+
+
+def _replace_matrices(model: Any, **matrices: np.ndarray) -> Any:
+    """A copy of a ``DiscreteModel`` with some of A, B, C replaced (names kept)."""
+    from reduced_model.discrete import DiscreteModel
+
+    get = {k: np.asarray(getattr(model, k), dtype=float) for k in ("A", "B", "C", "D")}
+    get.update(matrices)
+    return DiscreteModel(
+        get["A"],
+        get["B"],
+        get["C"],
+        get["D"],
+        float(model.Ts),
+        state_names=tuple(getattr(model, "state_names", ())),
+        input_names=tuple(getattr(model, "input_names", ())),
+        output_names=tuple(getattr(model, "output_names", ())),
+    )
 
 
 def _move_weights(rig: RigSpec, tune: MPCTuning) -> tuple[float, ...]:

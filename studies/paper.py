@@ -91,10 +91,14 @@ class PaperSetup:
         Positioning set point, degrees (the paper: 57; G8).
     process_modes : int
         Modes of the reduced 'process' model (the paper: 4).
-    predictor_modes : int
-        Modes of the MPC's predictor (the paper: 1).
-    p, m : int
-        Prediction and control horizons (the paper: 70 and 5).
+    predictor_modes : int, optional
+        Modes of the MPC's predictor; None: the design rule's
+        (``studies.mpc_design.predictor_modes``: 1 on the paper's rig at Ts = 10 ms).
+    p : int, optional
+        Prediction horizon; None: derived by G5's rule (``studies.mpc_design``; 70 on the
+        paper's rig).
+    m : int
+        Control horizon (the paper: 5).
     tuning : str, optional
         The MPC's tuning (``studies.controllers.TUNINGS``; None: ``make_mpc``'s default).
     closed_loop_duration : float
@@ -116,8 +120,8 @@ class PaperSetup:
     Ts: float = 0.01
     set_point_deg: float = 57.0
     process_modes: int = 4
-    predictor_modes: int = 1
-    p: int = 70
+    predictor_modes: int | None = None
+    p: int | None = None
     m: int = 5
     tuning: str | None = None
     closed_loop_duration: float = 5.0
@@ -174,11 +178,11 @@ class PaperSetup:
                     "fem_elements": self.fem_elements,
                     "process_modes": self.process_modes,
                     "truth": self.rig,
-                    "predictor": {"n_modes": self.predictor_modes, "tip_mass": self.rig.tip_mass},
+                    "predictor": {"n_modes": self.n_modes, "tip_mass": self.rig.tip_mass},
                     "controller": {
                         "kind": controller,
                         "Ts": self.Ts,
-                        "p": self.p,
+                        **({} if self.p is None else {"p": self.p}),
                         "m": self.m,
                         **({"tuning": self.tuning} if controller == _MPC and self.tuning else {}),
                     },
@@ -188,6 +192,19 @@ class PaperSetup:
                     },
                 }
             )
+        except InputError as err:
+            raise _setup_error(err) from None
+
+    @property
+    def n_modes(self) -> int:
+        """The predictor's flexible modes: ``predictor_modes``, or the design rule's
+        (``studies.mpc_design.predictor_modes``) where it is None."""
+        if self.predictor_modes is not None:
+            return self.predictor_modes
+        from studies.mpc_design import predictor_modes
+
+        try:
+            return predictor_modes(self.rig, self.Ts)
         except InputError as err:
             raise _setup_error(err) from None
 
@@ -434,8 +451,9 @@ def run_paper(
     }
     prog.stage("figures, summary")
     figures = _write_figures(out, runs, setup, plants)
+    mpc_design = getattr(built[plants[0], _MPC].controller, "design", None)
     summary = {
-        "setup": _setup_dict(setup),
+        "setup": _setup_dict(setup, mpc_design),
         "plants": list(plants),
         "table1": table,
         "metrics": metrics,
@@ -467,9 +485,13 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-def _setup_dict(setup: PaperSetup) -> dict[str, Any]:
+def _setup_dict(setup: PaperSetup, design: Any = None) -> dict[str, Any]:
     d = asdict(setup)
     d["rig"] = setup.rig.to_dict()
+    d["predictor_modes"] = setup.n_modes  # given or the design rule's
+    if design is not None:  # what the MPC's design derived (studies.mpc_design.MPCDesign)
+        d["p"] = design.p
+        d["design"] = design.text()
     d["open_loop_steps"] = {k: list(v) for k, v in setup.open_loop_steps.items()}  # requested
     d["tuning"] = setup.tuning or _default_tuning()
     return d

@@ -61,12 +61,16 @@ class ControllerContext:
         The sample time, s.
     settings : Settings
         The kind's own settings (its ``settings`` class).
+    set_point : float, optional
+        The run's hub set point, rad (None: not known); the MPC's derived horizon is
+        designed for it (``studies.mpc_design``).
     """
 
     rig: RigSpec
     model: AssumedModesModel
     Ts: float
     settings: Any
+    set_point: float | None = None
 
 
 @dataclass(frozen=True, eq=False)

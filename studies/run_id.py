@@ -12,6 +12,11 @@ to any part, kind or rig record later needs no entry anywhere.
   first ids hashed every key for every kind.
 * The ``loop`` table (added after the first ids) is hashed, with its keys of
   :data:`PUBLISHED_LATER`, when it differs from its default, as it was when it was added.
+* The MPC's ``controller.p`` of None (the horizon its design derives, issue 21) is hashed
+  at its published default, 70: every shipped case left p out, and what such a case's
+  horizon now is (70 on the paper's rig, longer on a heavier hub) is the model version's
+  business (:mod:`studies.version`, 3), not the configuration's. An explicit 70 and a
+  derived p therefore share an id.
 * Every other later key (``predictor.film_mechanics``, ``controller.tuning``, an LQR's
   settings, a new rig field) is hashed when it differs from its default: the run's
   :meth:`~studies.run.RunSpec.defaults` (each setting's dataclass default).
@@ -151,6 +156,10 @@ _MISSING = object()
 def published_view(config: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
     """The part of a run's dict form (:meth:`RunSpec.to_dict`) its identity hashes
     (module docstring); ``defaults`` is :meth:`RunSpec.defaults` of the same run."""
+    controller = config.get("controller")
+    if isinstance(controller, dict) and "p" in controller and controller["p"] is None:
+        # A derived horizon hashes at the published p (module docstring).
+        config = {**config, "controller": {k: v for k, v in controller.items() if k != "p"}}
     out = _view(config, PUBLISHED, defaults, skip=frozenset(PUBLISHED_LATER))
     for name, published in PUBLISHED_LATER.items():
         table = config.get(name)

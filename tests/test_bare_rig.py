@@ -218,20 +218,20 @@ def test_zero_viscous_friction_in_the_reduced_model_and_the_fem(paper_rig):
 @pytest.mark.parametrize("variant", list(RIG_VARIANTS))
 def test_the_lqr_baseline_on_every_rig_as_built(paper_rig, variant):
     """The LQR is the terminal cost's law (studies.kinds.lqr): it runs where the tail's
-    steady state is unique, and names the reason where it is not (an actuator without a
-    sensor: v_p is free at rest and nothing measures it)."""
-    from fem_plant.errors import InputError
+    steady state is unique. Since issue 21 that is every variant: on a rig with an actuator
+    but no sensor the MPC's cost prices the predicted tip deflection
+    (studies.mpc_design.vibration_output), which reads v_p's static bending, so v_p's
+    steady state is pinned (before, it was free at rest and the LQR was refused)."""
     from studies.build import build_run, simulate_run
     from studies.run import RunSpec
 
     rig = paper_rig.replace(**RIG_VARIANTS[variant])
+    # With an actuator (and no sensor) the law acts as on the paper's rig, whose clipped
+    # LQR settles in 4.75 s (docs/controller.md, "The LQR baseline"): a longer run.
+    duration = 6.0 if variant == "actuator only" else 3.0
     run = RunSpec.from_dict(
         {"plant": "reduced", "truth": rig, "controller": {"kind": "lqr"},
-         "manoeuvre": {"duration": 3.0}}
+         "manoeuvre": {"duration": duration}}
     )  # fmt: skip
-    if variant == "actuator only":
-        with pytest.raises(InputError, match=r"^controller\.kind: the LQR law cannot be built"):
-            build_run(run)
-        return
     traj = simulate_run(build_run(run))
     assert traj.error is None and abs(traj.theta[-1] - run.theta_ref) < 0.02 * run.theta_ref

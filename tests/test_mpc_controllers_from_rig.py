@@ -8,6 +8,7 @@ the rig.
 from __future__ import annotations
 
 import ast
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -51,7 +52,12 @@ def test_mpc_settings_follow_the_rig(change) -> None:
     np.testing.assert_array_equal(pb.input_scale, amp.upper - amp.lower)
     v_oc = TUNINGS[DEFAULT_TUNING].v_oc_scale_fraction * _peak_v_oc(model, amp.motor_voltage_max)
     np.testing.assert_allclose(pb.output_scale, [rig.hub.encoder_gain, v_oc], rtol=1e-12)
-    assert (pb.p, pb.m) == (70, 5)
+    # G5's rule (studies.mpc_design.design_horizon): p - m whole blocks of m = 5 samples
+    # spanning the rigid hub's 95 % settling 3 J / B (closed form; 0.631 s on the paper's
+    # rig: p = 70; the payload's 0.789 s: p = 85), shorter here than the move's.
+    lag = 3.0 * rig.rigid_inertia / rig.first_order_hub.friction
+    assert (pb.p, pb.m) == (5 + 5 * math.ceil(lag / 0.05), 5)
+    assert mpc.design.horizon_rule == "hub lag 3 J / B"
     est = mpc.estimator
     assert isinstance(est, KalmanEstimator)
     assert est.output_disturbances == () and est.input_disturbances == (0,)

@@ -127,7 +127,11 @@ def test_with_changes_is_from_dict_of_the_changed_dict() -> None:
         ({"truth": {"beam": {"length": -1.0}}}, InputError, r"^truth\.beam\.length: must be"),
         ({"plant": "truth"}, InputError, r"^plant: must be one of \['fem', 'reduced'\]"),
         ({"controller": {"kind": "lqg"}}, InputError, r"^controller\.kind: must be one of"),
-        ({"controller": {"m": 80}}, InputError, r"^controller\.m: must not exceed controller\.p"),
+        (
+            {"controller": {"p": 70, "m": 80}},
+            InputError,
+            r"^controller\.m: must not exceed controller\.p",
+        ),
         ({"controller": {"Ts": 0}}, InputError, r"^controller\.Ts: must be a positive time"),
         ({"controller": {"p": 2.5}}, InputTypeError, r"^controller\.p: must be an integer"),
         ({"predictor": {"n_modes": "two"}}, InputTypeError, r"^predictor\.n_modes: must be an"),
@@ -198,9 +202,14 @@ def test_the_registries_hold_the_built_in_kinds() -> None:
     assert sorted(CONTROLLERS.names()) == ["lqr", "mpc", "pd", "pi"]
     assert sorted(PLANTS.names()) == ["fem", "reduced"]
     assert CONTROLLERS["mpc"].predictions and not CONTROLLERS["pi"].predictions
-    # Each kind's dict form holds the published keys of its table at their defaults.
+    # Each kind's dict form holds the published keys of its table at their defaults, but
+    # the MPC's p, which the design derives since issue 21 (None; hashed at the published
+    # 70, studies.run_id).
     mpc = RunSpec().to_dict()["controller"]
-    assert {k: mpc[k] for k in PUBLISHED["controller"]} == PUBLISHED["controller"]
+    assert mpc["p"] is None
+    published = {k: mpc[k] for k in PUBLISHED["controller"] if k != "p"}
+    assert published == {k: v for k, v in PUBLISHED["controller"].items() if k != "p"}
+    assert PUBLISHED["controller"]["p"] == 70
 
 
 def test_the_builder_builds_the_kind_the_run_names() -> None:

@@ -1,9 +1,10 @@
 """The paper's MPC as a controller kind: cost (35) on the predictor's ZOH model, ProxSuite.
 
-Settings (the ``[controller]`` table beside ``kind`` and ``Ts``): the horizons ``p`` and
-``m`` (G5), the weights on scaled outputs and moves (G6; None: the tuning's), and the
-tuning (``studies.controllers.TUNINGS``; None: ``make_mpc``'s default,
-docs/controller.md). Built by :func:`studies.controllers.make_mpc` on the predictor's rig.
+Settings (the ``[controller]`` table beside ``kind`` and ``Ts``): the horizons ``p`` (None:
+derived by G5's rule, ``studies.mpc_design``) and ``m``, the weights on scaled outputs and
+moves (G6; None: the tuning's), and the tuning (``studies.controllers.TUNINGS``; None:
+``make_mpc``'s default, docs/controller.md). Built by :func:`studies.controllers.make_mpc`
+on the predictor's rig.
 """
 
 from __future__ import annotations
@@ -45,8 +46,11 @@ class MPCSettings(Settings):
 
     Attributes
     ----------
-    p, m : int
-        Prediction and control horizons, samples (the paper: 70, 5; m <= p).
+    p : int, optional
+        Prediction horizon, samples; None (the default): derived by the design procedure
+        (G5's rule, ``studies.mpc_design.design_horizon``: 70 on the paper's rig).
+    m : int
+        Control horizon, samples (the paper: 5; m <= p).
     output_weights, move_weights : tuple of 2 floats, optional
         W_y on the scaled [v_theta, v_oc] and W_du on the scaled [v_m, v_p] moves (None:
         1 and the tuning's move weights; a number in a file is every entry's weight).
@@ -55,7 +59,7 @@ class MPCSettings(Settings):
         ``make_mpc``'s default.
     """
 
-    p: int = field(default=70, metadata=param("prediction horizon p", "samples"))
+    p: int | None = field(default=None, metadata=param("prediction horizon p", "samples"))
     m: int = field(default=5, metadata=param("control horizon m", "samples"))
     output_weights: tuple[float, float] | None = field(
         default=None, metadata=param("output weights")
@@ -66,9 +70,9 @@ class MPCSettings(Settings):
     tuning: str | None = field(default=None, metadata=param("MPC tuning"))
 
     def __post_init__(self) -> None:
-        p = check_integer("p", self.p, minimum=1, type_error=type_error)
+        p = None if self.p is None else check_integer("p", self.p, minimum=1, type_error=type_error)
         m = check_integer("m", self.m, minimum=1, type_error=type_error)
-        if m > p:
+        if p is not None and m > p:
             raise InputError(f"m: must not exceed controller.p = {p}, got {m}")
         outputs = _weights("output_weights", self.output_weights)
         if outputs == (0.0, 0.0):
@@ -97,16 +101,23 @@ def _build(context: ControllerContext) -> LinearMPC:
         m=s.m,
         output_weights=s.output_weights,
         move_weights=s.move_weights,
+        set_point=context.set_point,
         **({} if s.tuning is None else {"tuning": s.tuning}),
     )
 
 
-def _design(s: MPCSettings) -> str:
+def _design(s: MPCSettings, context: ControllerContext | None = None) -> str:
     """The design the report lists (issue 20 item 7): the tuning and the weights it runs
-    with, the tuning's where the settings leave them out."""
+    with. With the run's ``context`` (the predictor's rig and model) the MPC is designed
+    and the line gives what it actually uses (``make_mpc``'s ``design``: the derived p, the
+    move weights on the rig's scale, the terminal weight used, 0 where the tail is not well
+    defined); without one, the tuning's values."""
     from studies.controllers import DEFAULT_TUNING, TUNINGS
 
     name = s.tuning or DEFAULT_TUNING
+    default = "" if s.tuning else " (the default)"
+    if context is not None:
+        return f"tuning '{name}'{default}: " + _build(context).design.text()  # type: ignore[attr-defined]
     tuning = TUNINGS[name]
     outputs = s.output_weights or (1.0, 1.0)
     moves = s.move_weights or tuning.move_weights
@@ -114,7 +125,6 @@ def _design(s: MPCSettings) -> str:
     def listed(values: tuple[float, ...]) -> str:
         return "[" + ", ".join(f"{v:g}" for v in values) + "]"
 
-    default = "" if s.tuning else " (the default)"
     own_moves = "" if s.move_weights else " (the tuning's)"
     return (
         f"tuning '{name}'{default}: output weights {listed(outputs)}, move weights "
@@ -130,7 +140,15 @@ def _build_bytes(s: MPCSettings, n_modes: int) -> int:
     from mpc.condensed import condensed_qp_bytes
 
     nu, ny = len(INPUT_NAMES), len(OUTPUT_NAMES)
-    return condensed_qp_bytes(s.p, s.m, nu, ny, 2 * (n_modes + 1) + nu + ny)
+    return condensed_qp_bytes(_p_bound(s), s.m, nu, ny, 2 * (n_modes + 1) + nu + ny)
+
+
+#: The horizon the memory estimates assume when p is derived (``MPCSettings.p = None``),
+#: samples: the derived one is at most ``studies.mpc_design.MAX_DERIVED_P``.
+def _p_bound(s: MPCSettings) -> int:
+    from studies.mpc_design import MAX_DERIVED_P
+
+    return MAX_DERIVED_P if s.p is None else s.p
 
 
 register_controller(
@@ -141,14 +159,14 @@ register_controller(
         noun="MPC",
         settings=MPCSettings,
         build=_build,
-        summary=lambda s: f"p = {s.p}, m = {s.m}",
+        summary=lambda s: f"p = {'derived' if s.p is None else s.p}, m = {s.m}",
         preview=lambda s: s.p,
         predictions=True,
         colour=(31, 119, 180),
         # Iterations, timings, solved and the status text (an object, then 13 characters).
         record_bytes=lambda s: 100,
         # Its predicted outputs and planned inputs over the horizon, and its estimate.
-        window_record_bytes=lambda s: 32 * s.p + 200,
+        window_record_bytes=lambda s: 32 * _p_bound(s) + 200,
         build_bytes=_build_bytes,
         design=_design,
     )
