@@ -377,8 +377,13 @@ def make_mpc(
         B[:, dropped] = 0.0
         model = _replace_matrices(model, B=B)
 
-    # 3. Weights on the rig's own scales.
+    # 3. Weights on the rig's own scales (G6): the motor's move weight and the filter's
+    # motor noise levels on its own voltage scale (studies.mpc_design.rigid_input_scale).
     factor = rules.move_weight_factor(rig)
+    for key in ("input_noise_std", "input_disturbance_noise_std"):
+        noise = np.array(est_options[key], dtype=float)
+        noise[0] /= factor  # exactly unchanged on the paper's rig (factor 1)
+        est_options[key] = noise
     if move_weights is None:
         weights_u: Any = np.array(_move_weights(rig, tune), dtype=float)
         weights_u[0] *= factor
@@ -437,6 +442,7 @@ def make_mpc(
         m=int(m),
         hub_settling_time=float(settling),
         horizon_rule=rule,
+        output_weights=tuple(float(w) for w in controller.problem.output_weights),
         move_weights=tuple(float(w) for w in controller.problem.move_weights),
         move_weight_factor=float(factor),
         terminal_weight=float(terminal_weight),

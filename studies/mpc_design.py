@@ -83,6 +83,8 @@ class MPCDesign:
         The predicted settling time of the hub the horizon spans, s (nan if p was given).
     horizon_rule : str
         Which term of :func:`design_horizon` set it (or "given").
+    output_weights : tuple of float
+        W_y used, on scaled outputs (one per output).
     move_weights : tuple of float
         W_du used, on scaled moves (one per input).
     move_weight_factor : float
@@ -101,6 +103,7 @@ class MPCDesign:
     m: int
     hub_settling_time: float
     horizon_rule: str
+    output_weights: tuple[float, ...]
     move_weights: tuple[float, ...]
     move_weight_factor: float
     terminal_weight: float
@@ -109,19 +112,22 @@ class MPCDesign:
     dropped_inputs: tuple[str, ...]
 
     def text(self) -> str:
-        """One line for reports: the horizon, the weights and the terminal weight used."""
-        moves = "[" + ", ".join(f"{w:.3g}" for w in self.move_weights) + "]"
+        """One line for reports: the weights and the terminal weight used, the horizon and
+        the rule that set it, the vibration the cost prices, the inputs dropped."""
+
+        def listed(values: tuple[float, ...]) -> str:
+            return "[" + ", ".join(f"{v:.3g}" for v in values) + "]"
+
         horizon = (
             f"p = {self.p} (given)"
             if self.horizon_rule == "given"
             else f"p = {self.p} ({self.horizon_rule}: hub settling {self.hub_settling_time:.3g} s)"
         )
         parts = [
-            horizon,
-            f"m = {self.m}",
-            f"move weights {moves}",
-            f"terminal weight {self.terminal_weight:g}"
+            f"output weights {listed(self.output_weights)}, move weights "
+            f"{listed(self.move_weights)}, terminal weight {self.terminal_weight:g}"
             + (f" ({self.terminal_note})" if self.terminal_note else ""),
+            horizon,
             f"vibration: {self.vibration_output}",
         ]
         if self.dropped_inputs:

@@ -115,6 +115,11 @@ class ControllerKind:
     design : callable
         ``design(settings) -> str``: its design as the report lists it beside the setup line
         (the MPC's tuning and weights; ``""`` for nothing more than the summary).
+    designed : callable, optional
+        ``designed(settings, context) -> str``: the same, from the controller as built on
+        the run's rig (``context``: a :class:`ControllerContext`), so the line gives what
+        the design actually uses (the MPC's derived horizon, the weights on the rig's
+        scale, the terminal weight it kept); None: ``design``.
     build_bytes : callable
         ``build_bytes(settings, n_modes) -> int``: upper estimate of the memory building it
         takes on a predictor of ``n_modes`` flexible modes, bytes (the MPC's condensed QP;
@@ -129,13 +134,14 @@ class ControllerKind:
     build: Callable[[ControllerContext], Controller]
     summary: Callable[[Any], str] = lambda settings: ""
     uses_model: bool = True
-    preview: Callable[[Any], int] = lambda settings: 0
+    preview: Callable[[Any], int | None] = lambda settings: 0
     predictions: bool = False
     colour: tuple[int, int, int] = (148, 103, 189)
     record_bytes: Callable[[Any], int] = lambda settings: 200
     window_record_bytes: Callable[[Any], int] = lambda settings: 200
     build_bytes: Callable[[Any, int], int] = lambda settings, n_modes: 0
     design: Callable[[Any], str] = lambda settings: ""
+    designed: Callable[[Any, ControllerContext], str] | None = None
 
 
 @dataclass(frozen=True, eq=False)

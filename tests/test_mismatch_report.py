@@ -59,6 +59,11 @@ SECTIONS = (
 
 #: The MPC tuning whose loop diverges in the sensor/k_u grid (docs/controller.md).
 ROBUST = {"tuning": "robust"}
+#: The robust tuning with its move weights given (so not put on the predictor's scale,
+#: issue 21): the real study below needs an unstable case, the predictor's k_u 10 times
+#: too large with a sensor coefficient error -90 %, which the rig-scaled motor move weight
+#: (studies.mpc_design.move_weight_factor: 10 times the tuning's on that belief) avoids.
+ROBUST_GIVEN = {"tuning": "robust", "move_weights": [0.3, 0.55]}
 
 
 def _spec(name: str, **extra: Any) -> StudySpec:
@@ -129,7 +134,7 @@ def real_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
     spec = _spec(
         "real_grid",
         description="Sensor coefficient and k_u errors on the reduced truth (test).",
-        controller=ROBUST,
+        controller=ROBUST_GIVEN,
         grid={SENSOR: [-0.9, 0.0, 1.0], KU: [0.0, 9.0]},
     )
     out = run_folder(spec, tmp_path_factory.mktemp("real") / spec.name)
@@ -538,7 +543,9 @@ def test_a_study_of_before_the_saved_trajectories(real_study, tmp_path):
     """Resuming with results of the earlier layout: the report reads them as they are (no
     trajectories: the summary runs are missing, and it says how to regenerate them)."""
     out = tmp_path / "old"
-    spec = _spec("old", controller=ROBUST, grid={SENSOR: [-0.9, 0.0, 1.0], KU: [0.0, 9.0]})
+    spec = _spec(
+        "old", controller=ROBUST_GIVEN, grid={SENSOR: [-0.9, 0.0, 1.0], KU: [0.0, 9.0]}
+    )
     run_folder(spec, out, old_format=True)
     text = write_report(out, recording=True).read_text()
     # (with the robust tuning the best case is not the nominal one here)
@@ -556,9 +563,12 @@ def test_the_setup_lists_the_design_and_the_truths_changes_as_a_table(real_study
     """Issue 20 item 7: the report showed the truth as a JSON blob of differences and left
     out the tuning and the weights the MPC ran with."""
     text = (real_study / "report.md").read_text()
+    # Issue 21: the line gives the design as built (the derived p and why, the terminal
+    # weight used), not the tuning's table values.
     assert (
-        "- Controller: MPC, Ts = 0.01 s, p = 70, m = 5; tuning 'robust': output weights "
-        "[1, 1], move weights [0.3, 0.55] (the tuning's), terminal weight 0\n"
+        "- Controller: MPC, Ts = 0.01 s, p = derived, m = 5; tuning 'robust': output weights "
+        "[1, 1], move weights [0.3, 0.55], terminal weight 0; p = 70 (hub lag 3 J / B: hub "
+        "settling 0.631 s); vibration: measured\n"
     ) in text
     spec = _spec(
         "changed_truth",

@@ -106,18 +106,25 @@ def _build(context: ControllerContext) -> LinearMPC:
     )
 
 
-def _design(s: MPCSettings, context: ControllerContext | None = None) -> str:
-    """The design the report lists (issue 20 item 7): the tuning and the weights it runs
-    with. With the run's ``context`` (the predictor's rig and model) the MPC is designed
-    and the line gives what it actually uses (``make_mpc``'s ``design``: the derived p, the
-    move weights on the rig's scale, the terminal weight used, 0 where the tail is not well
-    defined); without one, the tuning's values."""
+def _designed(s: MPCSettings, context: ControllerContext) -> str:
+    """The design as built on the run's rig (issue 21): the tuning, then what the MPC
+    actually uses (``make_mpc``'s ``design``: the derived p, the move weights on the rig's
+    scale, the terminal weight it kept, 0 where the tail is not well defined, and why)."""
+    from studies.controllers import DEFAULT_TUNING
+
+    name = s.tuning or DEFAULT_TUNING
+    default = "" if s.tuning else " (the default)"
+    design = _build(context).design  # type: ignore[attr-defined]
+    return f"tuning '{name}'{default}: {design.text()}"
+
+
+def _design(s: MPCSettings) -> str:
+    """The design the report lists (issue 20 item 7) from the settings alone: the tuning
+    and its weights (:func:`_designed` gives the ones the built MPC uses)."""
     from studies.controllers import DEFAULT_TUNING, TUNINGS
 
     name = s.tuning or DEFAULT_TUNING
     default = "" if s.tuning else " (the default)"
-    if context is not None:
-        return f"tuning '{name}'{default}: " + _build(context).design.text()  # type: ignore[attr-defined]
     tuning = TUNINGS[name]
     outputs = s.output_weights or (1.0, 1.0)
     moves = s.move_weights or tuning.move_weights
@@ -169,5 +176,6 @@ register_controller(
         window_record_bytes=lambda s: 32 * _p_bound(s) + 200,
         build_bytes=_build_bytes,
         design=_design,
+        designed=_designed,
     )
 )

@@ -77,7 +77,7 @@ def controller_text(base: dict[str, Any]) -> str:
     try:
         own = {k: ctrl[k] for k in entry.settings.keys() if k in ctrl}
         settings = entry.settings.from_dict(own)
-        summary, design = entry.summary(settings), entry.design(settings)
+        summary, design = entry.summary(settings), _designed(entry, settings, base)
     except InputError:
         summary = design = ""
     return (
@@ -85,6 +85,26 @@ def controller_text(base: dict[str, Any]) -> str:
         + (f", {summary}" if summary else "")
         + (f"; {design}" if design else "")
     )
+
+
+def _designed(entry: Any, settings: Any, base: dict[str, Any]) -> str:
+    """The kind's design line: as built on the base's rig where the kind can say
+    (``ControllerKind.designed``: the MPC's terminal weight actually used, issue 21), else
+    from its settings."""
+    if entry.designed is None:
+        return str(entry.design(settings))
+    from studies.build import build_predictor
+    from studies.registry import ControllerContext
+    from studies.run import RunSpec
+
+    try:
+        run = RunSpec.from_dict(base)
+        context = ControllerContext(
+            run.predictor_rig, build_predictor(run), run.controller.Ts, settings, run.theta_ref
+        )
+        return str(entry.designed(settings, context))
+    except (InputError, TypeError, ValueError):  # a base this build cannot read
+        return str(entry.design(settings))
 
 
 def fmt(value: Any, digits: int = 4) -> str:
