@@ -281,6 +281,7 @@ def make_mpc(
     move_weights: Any = None,
     tuning: str | MPCTuning = DEFAULT_TUNING,
     set_point: float | None = None,
+    scale_to_rig: bool = True,
     **options: Any,
 ) -> LinearMPC:
     """The paper's MPC on ``model``, every setting derived from ``rig`` by a stated rule.
@@ -322,6 +323,10 @@ def make_mpc(
     set_point : float, optional
         The hub move the horizon is designed for, rad (None: G8's 57 degrees); only the
         derived p depends on it.
+    scale_to_rig : bool
+        Put the motor's move weight and filter noise on the rig's scale (rule 3; default).
+        False: the tuning's values as they are on any rig, the design before issue 21
+        (what the shipped studies were run with).
     **options
         Any other :class:`mpc.LinearMPC` argument (``du_min``, ``y_max``, ``solver``,
         ``terminal_weight``, ...); given ones override the derived ones (``estimator``
@@ -379,7 +384,7 @@ def make_mpc(
 
     # 3. Weights on the rig's own scales (G6): the motor's move weight and the filter's
     # motor noise levels on its own voltage scale (studies.mpc_design.rigid_input_scale).
-    factor = rules.move_weight_factor(rig)
+    factor = rules.move_weight_factor(rig) if scale_to_rig else 1.0
     for key in ("input_noise_std", "input_disturbance_noise_std"):
         noise = np.array(est_options[key], dtype=float)
         noise[0] /= factor  # exactly unchanged on the paper's rig (factor 1)

@@ -24,10 +24,20 @@ History
     elements, the fast Exudyn module, the first step after an input jump split by the
     jump's size. FEM numbers move within the accuracy contract (tip and v_oc within 0.12 %
     of a converged reference); the reduced process and the controllers are unchanged.
+3 (2026-12-24)
+    The MPC's design procedure of issue 21 (studies.mpc_design, docs/controller.md, "The
+    design procedure"): the horizon p derived by G5's rule, the motor move weight and filter
+    noise on the predictor rig's own scale, the predicted tip deflection priced on a rig
+    without a vibration sensor (with the whole tail as terminal cost), inputs without
+    effect dropped. The paper's rig is unchanged bit for bit (p = 70, factor 1); a case
+    whose predictor rig differs from it (errors in EI, J_h, friction, k_u, density or tip
+    mass; another motor; no film) gets another design: 44 of the 45 MPC cases of
+    ei_jh_grid, 100 of 101 of monte_carlo, all 8 of manoeuvre_speed (k_u x 5) and the
+    film-mechanics case of imperfections; modes_coupling and static_correction unchanged.
 """
 
 from __future__ import annotations
 
 __all__ = ["MODEL_VERSION"]
 
-MODEL_VERSION = 2
+MODEL_VERSION = 3

@@ -151,6 +151,13 @@ def test_boundary_of_the_previous_defaults() -> None:
     assert len(b) == 1 and 0.6 < b[0][0] < 0.8 and not b[0][2]
 
 
+def _study_design(rig, model):
+    """The design the shipped study was run with (before issue 21): p = 70 and the
+    tuning's move weights and filter noise unscaled; the defaults now scale them to the
+    predictor's rig (studies.mpc_design), which the study's published results predate."""
+    return make_mpc(rig, model, p=70, scale_to_rig=False)
+
+
 def test_boundary_matches_the_fem_study() -> None:
     """The shipped EI/J_h study (docs/studies/ei_jh_grid, 45 FEM cases, run with the current
     defaults) against the linear loop of the same controller around the 8-mode truth: the
@@ -169,7 +176,7 @@ def test_boundary_matches_the_fem_study() -> None:
             name: float(row[f"predictor.errors.{name}"])
             for name in ("bending_stiffness", "hub_inertia")
         }
-        cl = closed_loop_with_errors(truth, errors)
+        cl = closed_loop_with_errors(truth, errors, controller=_study_design)
         assert (cl.spectral_radius > 1.0) == (row["status"] == "unstable"), (errors, row["status"])
 
 
