@@ -89,7 +89,8 @@ def _mpc_commands(rig: RigSpec, duration: float) -> np.ndarray:
             return plant.step(u, dt)
 
     mpc = make_paper_controllers(setup)["mpc"]
-    run = simulate(Recording(), mpc, setup.reference, duration, setup.Ts, preview=setup.p)
+    preview = mpc.design.p  # type: ignore[attr-defined]  # the derived p (70), as before
+    run = simulate(Recording(), mpc, setup.reference, duration, setup.Ts, preview=preview)
     assert run.error is None
     return np.array(commands)
 

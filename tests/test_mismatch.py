@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -319,7 +320,7 @@ seed = 3
             r"grid.predictor.n_modes\[1\] = 0: predictor.n_modes: must be an integer >= 1",
         ),
         (
-            'name = "x"\n[grid]\n"controller.m" = [80]\n',
+            'name = "x"\n[controller]\np = 70\n[grid]\n"controller.m" = [80]\n',
             "controller.m: must not exceed controller.p = 70, got 80",
         ),
         (
@@ -629,14 +630,16 @@ def test_results_of_other_code_are_recomputed(tmp_path, monkeypatch) -> None:
     assert [case_id(c) for c in seen] == [spec.cases()[1].case_id]
 
 
-def _reduced_outcome(errors: dict) -> dict:
-    """The result of the 4 s nominal case on the reduced truth with these predictor errors."""
+def _reduced_outcome(errors: dict, **controller: Any) -> dict:
+    """The result of the 4 s nominal case on the reduced truth with these predictor errors
+    (and these controller settings)."""
     spec = study_from_dict(
         {
             "name": "outcome",
             "plant": "reduced",
             "manoeuvre": {"duration": 4.0},
             "predictor": {"errors": errors},
+            "controller": controller,
         }
     )
     return run_case(spec.cases()[0].config)
@@ -645,9 +648,11 @@ def _reduced_outcome(errors: dict) -> dict:
 def test_sustained_oscillation_is_classified_unstable() -> None:
     # The predictor believes the motor 10 times weaker than it is: the loop does not
     # diverge (the amplifier limits hold it) but keeps oscillating at ~0.1 L (criterion 5).
-    # A 40 % EI error, by contrast, leaves a decaying residual: ok.
+    # A 40 % EI error, by contrast, leaves a decaying residual: ok. The design before issue
+    # 21 (scale_to_rig = false): with the weights on the believed rig's scale the same
+    # belief ends in an actuator limit cycle instead (criterion 6, 4.5 mm of tip).
     outcome = _reduced_outcome
-    cycle = outcome({"torque_constant": -0.9})
+    cycle = outcome({"torque_constant": -0.9}, scale_to_rig=False)
     assert cycle["status"] == "unstable"
     assert cycle["reason"].startswith("sustained oscillation (limit cycle)")
     assert cycle["metrics"]["residual_vibration_m"] > 0.01

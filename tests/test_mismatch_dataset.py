@@ -50,12 +50,14 @@ def _spec(name: str, **extra):
 def study(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A 3 x 2 grid on the reduced truth (found by running it: with the MPC's ``robust``
     tuning the loop diverges only with the sensor coefficient -90 % and k_u +900 %
-    together; the default ``balanced`` tuning holds that case), in which one case fails:
+    together; the default ``balanced`` tuning holds that case; its move weights and p = 70
+    given, as before issue 21: the rig-scaled move weight of the design procedure holds
+    that case too), in which one case fails:
     its plant raises (injected), which the runner records as it does (the case function's
     failure, evaluated: status failed)."""
     spec = _spec(
         "table",
-        controller={"tuning": "robust"},
+        controller={"tuning": "robust", "move_weights": [0.3, 0.55], "p": 70},
         grid={SENSOR: [-0.9, 0.0, 1.0], KU: [9.0, 0.0]},
     )
     out = run_folder(spec, tmp_path_factory.mktemp("table") / spec.name)

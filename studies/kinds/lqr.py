@@ -101,8 +101,10 @@ class LQRController:
     ------
     InputError
         Naming ``controller.kind``, from :func:`mpc.terminal.terminal_cost`: the steady
-        state of a set point is not unique (a rig with an actuator but no sensor: v_p is
-        free at rest and nothing measures it), or a move weight is zero.
+        state of a set point is not unique (more inputs with an effect than outputs that
+        read something, or a transmission zero at z = 1: two actuators on a 1-mode
+        predictor), or a move weight is zero. A rig with an actuator but no sensor has a
+        unique one since issue 21 (the MPC's cost prices the predicted tip deflection).
     """
 
     step_record: ClassVar[tuple[RecordField, ...]] = (
@@ -122,8 +124,7 @@ class LQRController:
                 est.A, est.B, est.C, n, pb.output_weights, pb.move_weights, pb.input_scale,
                 pb.output_scale,
             )  # fmt: skip
-        except InputError as err:  # its steady state is the tail's (a rig with an actuator
-            # and no sensor leaves v_p free at rest: more inputs with an effect than outputs)
+        except InputError as err:  # its steady state is the tail's (not unique: Raises)
             reason = str(err).removeprefix("terminal_weight: ")
             raise InputError(
                 f"controller.kind: the LQR law cannot be built on this rig: {reason}"

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from mpc.errors import InputError
-from mpc.validation import check_integer, check_real, is_real, type_error
+from mpc.validation import check_flag, check_integer, check_real, is_real, type_error
 from studies.registry import ControllerContext, ControllerKind, register_controller
 from studies.settings import Settings, param
 
@@ -57,6 +57,10 @@ class MPCSettings(Settings):
     tuning : str, optional
         A name of ``studies.controllers.TUNINGS`` (``"balanced"``, ``"robust"``); None:
         ``make_mpc``'s default.
+    scale_to_rig : bool
+        Put the motor's move weight and filter noise on the predictor rig's scale (issue
+        21, ``studies.mpc_design.move_weight_factor``; default); False: the tuning's values
+        unscaled, the design the studies published before issue 21 were run with.
     """
 
     p: int | None = field(default=None, metadata=param("prediction horizon p", "samples"))
@@ -68,6 +72,7 @@ class MPCSettings(Settings):
         default=None, metadata=param("move weights")
     )
     tuning: str | None = field(default=None, metadata=param("MPC tuning"))
+    scale_to_rig: bool = field(default=True, metadata=param("weights on the rig's scale"))
 
     def __post_init__(self) -> None:
         p = None if self.p is None else check_integer("p", self.p, minimum=1, type_error=type_error)
@@ -88,6 +93,7 @@ class MPCSettings(Settings):
         put(self, "m", m)
         put(self, "output_weights", outputs)
         put(self, "move_weights", _weights("move_weights", self.move_weights))
+        put(self, "scale_to_rig", check_flag("scale_to_rig", self.scale_to_rig))
 
 
 def _build(context: ControllerContext) -> LinearMPC:
@@ -102,6 +108,7 @@ def _build(context: ControllerContext) -> LinearMPC:
         output_weights=s.output_weights,
         move_weights=s.move_weights,
         set_point=context.set_point,
+        scale_to_rig=s.scale_to_rig,
         **({} if s.tuning is None else {"tuning": s.tuning}),
     )
 
