@@ -878,7 +878,8 @@ def _summary_markdown(summary: dict[str, Any]) -> str:
         f"MPC tuning {setup['tuning']!r}, "
         f"{setup['predictor_modes']}-mode predictor, {setup['process_modes']}-mode reduced "
         f"process, set point {setup['set_point_deg']} deg. Plants: {', '.join(summary['plants'])}. "
-        f"Wall time {summary['wall_time_s']:.1f} s.",
+        f"Wall time {summary['wall_time_s']:.1f} s."
+        + (f" MPC design: {setup['design']}." if setup.get("design") else ""),
         "",
         "## Table I",
         "",
