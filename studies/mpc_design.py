@@ -264,11 +264,23 @@ def linear_hub_settling_time(
     closed = Az - Bz @ K
     z = np.zeros(n + nu)
     z[0] = -1.0
+    # The hub angle theta_k = e_0^T closed^k z, in blocks of 64 steps: the rows e_0^T
+    # closed^j (j < 64) once, then one block per product (the same numbers as stepping).
+    block = 64
+    rows = np.empty((block, n + nu))
+    rows[0] = np.eye(n + nu)[0]
+    for j in range(1, block):
+        rows[j] = rows[j - 1] @ closed
+    jump = np.linalg.matrix_power(closed, block)
+    steps = round(duration / Ts)
     last = 0
-    for k in range(1, round(duration / Ts) + 1):
-        z = closed @ z
-        if abs(z[0]) > band:
-            last = k
+    for start in range(0, steps + 1, block):
+        theta = rows @ z  # theta at start, ..., start + 63
+        above = np.flatnonzero(np.abs(theta) > band)
+        if above.size:
+            last = start + int(above[-1])
+        z = jump @ z
+    last = min(last, steps)
     return (last + 1) * Ts if last else Ts
 
 
