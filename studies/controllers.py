@@ -286,18 +286,21 @@ def make_mpc(
 ) -> LinearMPC:
     """The paper's MPC on ``model``, every setting derived from ``rig`` by a stated rule.
 
-    The design procedure (issue 21 item 1; docs/controller.md, "The design procedure";
-    :mod:`studies.mpc_design` holds each rule):
+    The design procedure (issue 21 item 1; docs/controller.md, "The design procedure",
+    whose numbering this follows; :mod:`studies.mpc_design` holds each rule). Rule 1, the
+    predictor's modes, is the caller's (:func:`~studies.mpc_design.predictor_modes`, the
+    paper job's default); then, in this order:
 
-    1. a rig that measures no vibration prices the predictor's tip deflection instead
+    3. a rig that measures no vibration prices the predictor's tip deflection instead
        (:func:`~studies.mpc_design.vibration_output`), scaled by the tuning's
        ``tip_scale_fraction`` of the link length;
-    2. an input without effect is dropped (:func:`~studies.mpc_design.inputs_without_effect`);
-    3. the motor move weight is the tuning's on the rig's own scale
+    4. an input without effect is dropped (:func:`~studies.mpc_design.inputs_without_effect`);
+    5. the motor move weight and filter noise on the rig's own scale
        (:func:`~studies.mpc_design.move_weight_factor`, 1 on the paper's rig; G6);
-    4. the horizon p by G5's rule (:func:`~studies.mpc_design.design_horizon`);
-    5. the terminal cost only where its steady state is unique (the tuning's weight; on a
-       rig of rule 1 its ``unmeasured_terminal_weight``, the whole tail); otherwise 0, the
+    2. the horizon p by G5's rule (:func:`~studies.mpc_design.design_horizon`), from the
+       weights of 5 and the predictor of 3 and 4;
+    6. the terminal cost only where its steady state is unique (the tuning's weight; on a
+       rig of rule 3 its ``unmeasured_terminal_weight``, the whole tail); otherwise 0, the
        paper's cost (35), and the design record says why.
 
     Parameters
@@ -346,8 +349,8 @@ def make_mpc(
     -----
     On a rig without a film (docs/controller.md, "Rigs without films") the MPC keeps both
     inputs and both outputs, as the plants do. Without a vibration sensor v_oc's place in
-    the cost is the predicted tip deflection (rule 1), which the filter does not use; with a
-    film sensor but no actuator, v_p has no effect and is dropped (rule 2). An explicit
+    the cost is the predicted tip deflection (rule 3), which the filter does not use; with a
+    film sensor but no actuator, v_p has no effect and is dropped (rule 4). An explicit
     ``terminal_weight`` is used as given, and its error raised if the tail cannot be built.
     """
     from mpc.validation import check_integer
@@ -364,7 +367,7 @@ def make_mpc(
     if not (isinstance(theta, int | float) and math.isfinite(theta) and theta != 0.0):
         raise InputError(f"set_point: must be a finite non-zero angle in rad, got {set_point!r}")
 
-    # 1. The vibration the cost prices (G6): measured, or the predictor's tip deflection.
+    # Rule 3. The vibration the cost prices (G6): measured, or the predictor's tip deflection.
     tip_row = rules.vibration_output(rig, model)
     if tip_row is not None:
         model = _replace_matrices(model, C=_with_row(model.C, 1, tip_row))
@@ -375,14 +378,14 @@ def make_mpc(
         derived["output_scale"][1] = tip_scale
         est_options["measurement_noise_std"][1] = rules.UNMEASURED_NOISE_FACTOR * tip_scale
 
-    # 2. Inputs that cannot move an output leave the prediction (and the tail).
+    # Rule 4. Inputs that cannot move an output leave the prediction (and the tail).
     dropped = rules.inputs_without_effect(model, derived["input_scale"], derived["output_scale"])
     if dropped:
         B = np.array(model.B, dtype=float)
         B[:, dropped] = 0.0
         model = _replace_matrices(model, B=B)
 
-    # 3. Weights on the rig's own scales (G6): the motor's move weight and the filter's
+    # Rule 5. Weights on the rig's own scales (G6): the motor's move weight and the filter's
     # motor noise levels on its own voltage scale (studies.mpc_design.rigid_input_scale).
     factor = rules.move_weight_factor(rig) if scale_to_rig else 1.0
     for key in ("input_noise_std", "input_disturbance_noise_std"):
@@ -395,9 +398,10 @@ def make_mpc(
         weights_u = tuple(float(w) for w in weights_u)
     else:
         weights_u = move_weights
-    weights_y = np.ones(len(derived["output_scale"])) if output_weights is None else output_weights
+    n_y = len(derived["output_scale"])
+    weights_y = np.ones(n_y) if output_weights is None else output_weights
 
-    # 4. The horizon (G5).
+    # Rule 2. The horizon (G5).
     if p is None:
         hub = rig.first_order_hub
         torque = float(hub.torque_constant or 0.0) * min(
@@ -409,7 +413,7 @@ def make_mpc(
             model,
             derived["input_scale"],
             derived["output_scale"],
-            np.asarray(weights_y, dtype=float),
+            np.broadcast_to(np.asarray(weights_y, dtype=float), (n_y,)),
             np.broadcast_to(np.asarray(weights_u, dtype=float), (len(derived["input_scale"]),)),
         )
         p, settling, rule = rules.design_horizon(
@@ -418,7 +422,7 @@ def make_mpc(
     else:
         settling, rule = math.nan, "given"
 
-    # 5. The terminal cost where it is well defined.
+    # Rule 6. The terminal cost where it is well defined.
     given_terminal = "terminal_weight" in options
     tail = tune.terminal_weight if tip_row is None else tune.unmeasured_terminal_weight
     terminal_weight = float(options.pop("terminal_weight", tail))
