@@ -30,7 +30,17 @@ History
     (``fem_plant.plant``): the typical piezo amplifier's 0.4 ms ramp had been applied as if
     it lasted 1.1 ms. Only FEM runs with a finite slew rate change (the shipped study
     ``imperfections``); against the FEM's exactly stepped linearization the typical
-    amplifier's error falls from 1.13 to 0.30 % of v_oc (docs/fem_plant.md).
+    amplifier's error falls from 1.13 to 0.30 % of v_oc (docs/fem_plant.md). And, in the
+    same version, the MPC's design procedure of issue 21 (studies.mpc_design,
+    docs/controller.md, "The design procedure"): the horizon p derived by G5's rule, the
+    motor move weight and filter noise on the predictor rig's own scale, the predicted tip
+    deflection priced on a rig without a vibration sensor (with the whole tail as terminal
+    cost), inputs without effect dropped. The paper's rig is unchanged bit for bit (p = 70,
+    factor 1); a case whose predictor rig differs from it (errors in EI, J_h, friction,
+    k_u, density or tip mass; another motor; no film) gets another design: 44 of the 45 MPC
+    cases of ei_jh_grid, 100 of 101 of monte_carlo, all 8 of manoeuvre_speed (k_u x 5) and
+    the film-mechanics case of imperfections; modes_coupling and static_correction
+    unchanged.
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
 """The paper's MPC as a controller kind: cost (35) on the predictor's ZOH model, ProxSuite.
 
-Settings (the ``[controller]`` table beside ``kind`` and ``Ts``): the horizons ``p`` and
-``m`` (G5), the weights on scaled outputs and moves (G6; None: the tuning's), and the
-tuning (``studies.controllers.TUNINGS``; None: ``make_mpc``'s default,
-docs/controller.md). Built by :func:`studies.controllers.make_mpc` on the predictor's rig.
+Settings (the ``[controller]`` table beside ``kind`` and ``Ts``): the horizons ``p`` (None:
+derived by G5's rule, ``studies.mpc_design``) and ``m``, the weights on scaled outputs and
+moves (G6; None: the tuning's), and the tuning (``studies.controllers.TUNINGS``; None:
+``make_mpc``'s default, docs/controller.md). Built by :func:`studies.controllers.make_mpc`
+on the predictor's rig.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from mpc.errors import InputError
-from mpc.validation import check_integer, check_real, is_real, type_error
+from mpc.validation import check_flag, check_integer, check_real, is_real, type_error
 from studies.registry import ControllerContext, ControllerKind, register_controller
 from studies.settings import Settings, param
 
@@ -45,17 +46,24 @@ class MPCSettings(Settings):
 
     Attributes
     ----------
-    p, m : int
-        Prediction and control horizons, samples (the paper: 70, 5; m <= p).
+    p : int, optional
+        Prediction horizon, samples; None (the default): derived by the design procedure
+        (G5's rule, ``studies.mpc_design.design_horizon``: 70 on the paper's rig).
+    m : int
+        Control horizon, samples (the paper: 5; m <= p).
     output_weights, move_weights : tuple of 2 floats, optional
         W_y on the scaled [v_theta, v_oc] and W_du on the scaled [v_m, v_p] moves (None:
         1 and the tuning's move weights; a number in a file is every entry's weight).
     tuning : str, optional
         A name of ``studies.controllers.TUNINGS`` (``"balanced"``, ``"robust"``); None:
         ``make_mpc``'s default.
+    scale_to_rig : bool
+        Put the motor's move weight and filter noise on the predictor rig's scale (issue
+        21, ``studies.mpc_design.move_weight_factor``; default); False: the tuning's values
+        unscaled, the design the studies published before issue 21 were run with.
     """
 
-    p: int = field(default=70, metadata=param("prediction horizon p", "samples"))
+    p: int | None = field(default=None, metadata=param("prediction horizon p", "samples"))
     m: int = field(default=5, metadata=param("control horizon m", "samples"))
     output_weights: tuple[float, float] | None = field(
         default=None, metadata=param("output weights")
@@ -64,11 +72,12 @@ class MPCSettings(Settings):
         default=None, metadata=param("move weights")
     )
     tuning: str | None = field(default=None, metadata=param("MPC tuning"))
+    scale_to_rig: bool = field(default=True, metadata=param("weights on the rig's scale"))
 
     def __post_init__(self) -> None:
-        p = check_integer("p", self.p, minimum=1, type_error=type_error)
+        p = None if self.p is None else check_integer("p", self.p, minimum=1, type_error=type_error)
         m = check_integer("m", self.m, minimum=1, type_error=type_error)
-        if m > p:
+        if p is not None and m > p:
             raise InputError(f"m: must not exceed controller.p = {p}, got {m}")
         outputs = _weights("output_weights", self.output_weights)
         if outputs == (0.0, 0.0):
@@ -84,6 +93,7 @@ class MPCSettings(Settings):
         put(self, "m", m)
         put(self, "output_weights", outputs)
         put(self, "move_weights", _weights("move_weights", self.move_weights))
+        put(self, "scale_to_rig", check_flag("scale_to_rig", self.scale_to_rig))
 
 
 def _build(context: ControllerContext) -> LinearMPC:
@@ -97,16 +107,31 @@ def _build(context: ControllerContext) -> LinearMPC:
         m=s.m,
         output_weights=s.output_weights,
         move_weights=s.move_weights,
+        set_point=context.set_point,
+        scale_to_rig=s.scale_to_rig,
         **({} if s.tuning is None else {"tuning": s.tuning}),
     )
 
 
+def _designed(s: MPCSettings, context: ControllerContext) -> str:
+    """The design as built on the run's rig (issue 21): the tuning, then what the MPC
+    actually uses (``make_mpc``'s ``design``: the derived p, the move weights on the rig's
+    scale, the terminal weight it kept, 0 where the tail is not well defined, and why)."""
+    from studies.controllers import DEFAULT_TUNING
+
+    name = s.tuning or DEFAULT_TUNING
+    default = "" if s.tuning else " (the default)"
+    design = _build(context).design  # type: ignore[attr-defined]
+    return f"tuning '{name}'{default}: {design.text()}"
+
+
 def _design(s: MPCSettings) -> str:
-    """The design the report lists (issue 20 item 7): the tuning and the weights it runs
-    with, the tuning's where the settings leave them out."""
+    """The design the report lists (issue 20 item 7) from the settings alone: the tuning
+    and its weights (:func:`_designed` gives the ones the built MPC uses)."""
     from studies.controllers import DEFAULT_TUNING, TUNINGS
 
     name = s.tuning or DEFAULT_TUNING
+    default = "" if s.tuning else " (the default)"
     tuning = TUNINGS[name]
     outputs = s.output_weights or (1.0, 1.0)
     moves = s.move_weights or tuning.move_weights
@@ -114,7 +139,6 @@ def _design(s: MPCSettings) -> str:
     def listed(values: tuple[float, ...]) -> str:
         return "[" + ", ".join(f"{v:g}" for v in values) + "]"
 
-    default = "" if s.tuning else " (the default)"
     own_moves = "" if s.move_weights else " (the tuning's)"
     return (
         f"tuning '{name}'{default}: output weights {listed(outputs)}, move weights "
@@ -130,7 +154,15 @@ def _build_bytes(s: MPCSettings, n_modes: int) -> int:
     from mpc.condensed import condensed_qp_bytes
 
     nu, ny = len(INPUT_NAMES), len(OUTPUT_NAMES)
-    return condensed_qp_bytes(s.p, s.m, nu, ny, 2 * (n_modes + 1) + nu + ny)
+    return condensed_qp_bytes(_p_bound(s), s.m, nu, ny, 2 * (n_modes + 1) + nu + ny)
+
+
+#: The horizon the memory estimates assume when p is derived (``MPCSettings.p = None``),
+#: samples: the derived one is at most ``studies.mpc_design.MAX_DERIVED_P``.
+def _p_bound(s: MPCSettings) -> int:
+    from studies.mpc_design import MAX_DERIVED_P
+
+    return MAX_DERIVED_P if s.p is None else s.p
 
 
 register_controller(
@@ -141,15 +173,16 @@ register_controller(
         noun="MPC",
         settings=MPCSettings,
         build=_build,
-        summary=lambda s: f"p = {s.p}, m = {s.m}",
+        summary=lambda s: f"p = {'derived' if s.p is None else s.p}, m = {s.m}",
         preview=lambda s: s.p,
         predictions=True,
         colour=(31, 119, 180),
         # Iterations, timings, solved and the status text (an object, then 13 characters).
         record_bytes=lambda s: 100,
         # Its predicted outputs and planned inputs over the horizon, and its estimate.
-        window_record_bytes=lambda s: 32 * s.p + 200,
+        window_record_bytes=lambda s: 32 * _p_bound(s) + 200,
         build_bytes=_build_bytes,
         design=_design,
+        designed=_designed,
     )
 )
