@@ -125,7 +125,9 @@ def linear_controller(mpc: object) -> LinearController:
         )
     pb = q.problem
     nu, ny = pb.nu, pb.ny
-    A, B, Cm = np.asarray(est.A), np.asarray(est.B), np.asarray(est.C)
+    A, B = np.asarray(est.A), np.asarray(est.B)
+    # What the filter reads (a sensor behind a high-pass: not the predicted C)
+    Cm = np.asarray(getattr(est, "measurement_matrix", est.C))
     M = np.asarray(est.gain)
     na = A.shape[0]
     F = np.eye(na) - M @ Cm

@@ -9,6 +9,7 @@ and :mod:`mpc.proxsuite_adapter`.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from math import isfinite
 from time import perf_counter_ns
@@ -128,6 +129,12 @@ class LinearMPC:
         beyond its limit is not used: the estimate is predicted, not corrected, for that
         step (``MPCStep.measurement_used`` is False). Default
         :data:`mpc.defaults.MEASUREMENT_LIMIT` output scales.
+    reference_grid : sequence of (step, origin) or None, length ny, optional
+        The levels an output is read on (a converter's), per output: its reference is
+        tracked rounded to the nearest level ``origin + i step`` (V; ties up, as a
+        mid-tread converter), since between two levels the measurement can never equal
+        it and an integrating estimate would hunt (docs/controller.md, "The loop-aware
+        design"). None (default) or a None entry: the reference as given.
 
     Raises
     ------
@@ -171,9 +178,11 @@ class LinearMPC:
         estimator: Estimator | None = None,
         solver: QPSolver | None = None,
         measurement_limit: ArrayLike | None = None,
+        reference_grid: Sequence[tuple[float, float] | None] | None = None,
     ) -> None:
         _, B, C, Ts, _ = read_model(model)
         nu, ny = B.shape[1], C.shape[0]
+        self.reference_grid = _reference_grid(reference_grid, ny)
         self.problem = MPCProblem(
             nu=nu,
             ny=ny,
@@ -257,6 +266,12 @@ class LinearMPC:
         self._solve_us = 0.0
         self._step_us = 0.0
         self._k = 0
+        self._grid = tuple(
+            (j, step, origin)
+            for j, level in enumerate(self.reference_grid)
+            if level is not None
+            for step, origin in (level,)
+        )
         self.reset()
 
     # ------------------------------------------------------------------ interface
@@ -346,6 +361,8 @@ class LinearMPC:
             raise MPCError(f"reference: expected shape ({ny},) or ({self._p}, {ny}), got {r.shape}")
         if not isfinite(r.dot(r)) and not np.isfinite(r).all():
             raise MPCError("reference: contains NaN or inf")
+        if self._grid:
+            r = self._on_grid(r)
 
         # estimate x_hat(k|k); w = [x_hat; u(k-1); r] (u(k-1) lives in w already).
         # A measurement that is not finite or beyond its limit is not used (predict only):
@@ -395,6 +412,13 @@ class LinearMPC:
         self._k += 1
         self._step_us = (perf_counter_ns() - t0) * 1e-3
         return u
+
+    def _on_grid(self, r: FloatArray) -> FloatArray:
+        """The reference (shape (ny,) or its preview raveled) on the outputs' levels."""
+        r = r.reshape(-1, self._ny).copy()
+        for j, step, origin in self._grid:
+            r[:, j] = origin + step * np.floor((r[:, j] - origin) / step + 0.5)
+        return r.ravel()
 
     def _set_plan_from_z(self) -> None:
         """The plan in V from the scaled solution, clipped into the bounds move by move.
@@ -485,6 +509,33 @@ def _not_numbers(y_measured: object, reference: object) -> NoReturn:
         except (TypeError, ValueError):
             raise MPCError(f"{name}: expected numbers in V, got {value!r}") from None
     raise AssertionError("unreachable: one of them is not numbers")  # pragma: no cover
+
+
+def _reference_grid(
+    value: Sequence[tuple[float, float] | None] | None, ny: int
+) -> tuple[tuple[float, float] | None, ...]:
+    """``reference_grid`` checked: ny entries, each None or (step > 0, origin) finite, V."""
+    if value is None:
+        return (None,) * ny
+    bad = MPCError(
+        f"reference_grid: expected {ny} entries, each None or (step > 0, origin) in V, "
+        f"got {value!r}"
+    )
+    if isinstance(value, str | bytes) or not isinstance(value, Sequence) or len(value) != ny:
+        raise bad
+    out: list[tuple[float, float] | None] = []
+    for level in value:
+        if level is None:
+            out.append(None)
+            continue
+        try:
+            step, origin = (float(v) for v in level)
+        except (TypeError, ValueError):
+            raise bad from None
+        if not (isfinite(step) and step > 0.0 and isfinite(origin)):
+            raise bad
+        out.append((step, origin))
+    return tuple(out)
 
 
 def _check_estimator(est: object, nu: int, ny: int, Ts: float) -> Estimator:

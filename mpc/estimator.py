@@ -152,6 +152,14 @@ class KalmanEstimator:
         flexible-link model this puts one on v_m: a constant torque or amplifier offset on
         the hub. MATLAB's default stops at the output integrators and would leave a hub
         angle offset under such a bias; ``()`` reproduces it.
+    input_scale, output_scale : array_like, optional
+        Scale factors of the default noise levels, V.
+    measurement_matrix : array_like, shape (ny, n), optional
+        What the sensors read, ``y_measured = measurement_matrix x``, when it differs from
+        the model's ``C`` (the outputs a controller predicts and weighs): e.g. a sensor
+        behind a high-pass whose filter state is a model state. The filter's gain is that
+        of this measurement; ``C`` (augmented as usual) stays the prediction model's.
+        Default ``C``.
 
     Notes
     -----
@@ -180,9 +188,15 @@ class KalmanEstimator:
         input_disturbances: Literal["auto"] | Sequence[int] = "auto",
         input_scale: ArrayLike | None = None,
         output_scale: ArrayLike | None = None,
+        measurement_matrix: ArrayLike | None = None,
     ) -> None:
         A, B, C, Ts, names = read_model(model)
         n, nu, ny = A.shape[0], B.shape[1], C.shape[0]
+        # What the sensors read, when it differs from the outputs the controller weighs
+        # (a sensor behind a high-pass: the filter reads the filtered output).
+        Cf = C if measurement_matrix is None else as_matrix(
+            "measurement_matrix", measurement_matrix, (ny, n)
+        )
         self.Ts = Ts
         su = as_vector(
             "input_scale", 1.0 if input_scale is None else input_scale, nu, positive=True
@@ -253,7 +267,7 @@ class KalmanEstimator:
             out_idx: list[int] = []
             for j in range(ny):
                 trial = [*out_idx, j]
-                if _observable_at_one(*_augmented(A, B, C, trial, in_idx)):
+                if _observable_at_one(*_augmented(A, B, Cf, trial, in_idx)):
                     out_idx = trial
         else:
             out_idx = _indices("output_disturbances", output_disturbances, ny)
@@ -264,9 +278,9 @@ class KalmanEstimator:
                 if len(out_idx) + len(in_idx) >= ny:
                     break
                 trial = [*in_idx, i]
-                if _observable_at_one(*_augmented(A, B, C, out_idx, trial)):
+                if _observable_at_one(*_augmented(A, B, Cf, out_idx, trial)):
                     in_idx = trial
-        Aa, Ca = _augmented(A, B, C, out_idx, in_idx)
+        Aa, Ca = _augmented(A, B, Cf, out_idx, in_idx)
         na = Aa.shape[0]
         if not _observable_at_one(Aa, Ca):
             raise MPCError(
@@ -287,9 +301,14 @@ class KalmanEstimator:
             ) from exc
         S = Ca @ P @ Ca.T + R
         M = np.linalg.solve(S, Ca @ P).T  # P C^T S^-1, S symmetric
+        Cf_a = Ca
         self.A = frozen(Aa)
         self.B = frozen(Ba)
+        if measurement_matrix is not None:  # the prediction model's outputs stay C's
+            Ca = _augmented(A, B, C, out_idx, in_idx)[1]
         self.C = frozen(Ca)
+        #: (ny, n_a) what the filter reads, ``y = measurement_matrix x_a`` (C by default)
+        self.measurement_matrix = frozen(Cf_a)
         self.gain = frozen(np.asarray(M, dtype=float))  #: (n_a, ny) filter gain M
         self.P = frozen(np.asarray(P, dtype=float))  #: (n_a, n_a) steady-state prior covariance
         self.output_disturbances = tuple(out_idx)
@@ -299,7 +318,7 @@ class KalmanEstimator:
         )
         self.n_model_states = n
         # hot-loop buffers: x_hat(k|k) = F x_hat(k|k-1) + M y
-        self._F = frozen(np.eye(na) - M @ Ca)
+        self._F = frozen(np.eye(na) - M @ Cf_a)
         self._prior = np.zeros(na)
         self._post = np.zeros(na)
         self._tmp = np.zeros(na)

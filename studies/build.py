@@ -143,7 +143,10 @@ def build_controller(run: RunSpec, predictor: AssumedModesModel | None = None) -
     run = _check_run(run)
     ctrl = run.controller
     model = build_predictor(run) if predictor is None else predictor
-    return ctrl.entry.build(ControllerContext(run.predictor_rig, model, ctrl.Ts, ctrl.settings))
+    loop = run.loop.options(run.manoeuvre.noise_std)  # the loop the designer believes
+    return ctrl.entry.build(
+        ControllerContext(run.predictor_rig, model, ctrl.Ts, ctrl.settings, loop)
+    )
 
 
 def build_run(run: RunSpec, *, memory: bool = True) -> BuiltRun:

@@ -26,6 +26,7 @@ from fem_plant.rig import EncoderSpec, RigSpec
 from mpc import KalmanEstimator, LinearMPC, MPCError, PDController, PIController
 from mpc.defaults import HORIZON_M, HORIZON_P
 from mpc.pd import PD_BANDWIDTH_RATIO, PD_DAMPING, PD_FILTER_RATIO
+from studies.loop_design import LoopDesign, loop_design_settings
 
 __all__ = [
     "DEFAULT_TUNING",
@@ -251,6 +252,7 @@ def make_mpc(
     output_weights: Any = None,
     move_weights: Any = None,
     tuning: str | MPCTuning = DEFAULT_TUNING,
+    loop: LoopDesign | None = None,
     **options: Any,
 ) -> LinearMPC:
     """The paper's MPC on ``model`` with every rig-derived setting from ``rig``.
@@ -273,6 +275,12 @@ def make_mpc(
         A name in :data:`TUNINGS` (default ``"balanced"``; ``"robust"`` for the largest
         robust decay) or an :class:`MPCTuning`: the move weights, the terminal weight and
         the filter's noise levels.
+    loop : LoopDesign, optional
+        The loop the designer believes (:class:`studies.loop_design.LoopDesign`: a
+        ``LoopOptions`` and the continuous predictor): its delay, the rig's amplifier lags
+        and slew rates, the sensor's high-pass, the converters' quantization and noise
+        enter the design (docs/controller.md, "The loop-aware design"). None (default):
+        an ideal loop; an ideal loop and rig give the same controller either way.
     **options
         Any other :class:`mpc.LinearMPC` argument (``du_min``, ``y_max``, ``solver``, ...);
         given ones override the derived ones (``estimator`` replaces the Kalman filter).
@@ -297,6 +305,8 @@ def make_mpc(
     rig = _check_rig(rig)
     tune = _tuning(tuning)
     derived = _mpc_settings(rig, model, tune)
+    if loop is not None:  # the loop's known imperfections (studies.loop_design)
+        model, derived = loop_design_settings(loop, rig, model, derived)
     est_options = derived.pop("estimator_options")
     terminal_weight = tune.terminal_weight
     if rig.has_actuator and not rig.has_sensor:

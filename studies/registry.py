@@ -30,6 +30,7 @@ if TYPE_CHECKING:  # typing only: the registry is read by modules these import
     from fem_plant.rig import RigSpec
     from reduced_model import AssumedModesModel
     from studies.harness import Controller
+    from studies.loop import LoopOptions
     from studies.plant import Plant
     from studies.run import RunSpec
 
@@ -61,12 +62,16 @@ class ControllerContext:
         The sample time, s.
     settings : Settings
         The kind's own settings (its ``settings`` class).
+    loop : LoopOptions, optional
+        The run's loop as the designer believes it (its delay, noise and converters;
+        None: not given, an ideal loop).
     """
 
     rig: RigSpec
     model: AssumedModesModel
     Ts: float
     settings: Any
+    loop: LoopOptions | None = None
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from mpc.errors import InputError
-from mpc.validation import check_integer, check_real, is_real, type_error
+from mpc.validation import check_flag, check_integer, check_real, is_real, type_error
 from studies.registry import ControllerContext, ControllerKind, register_controller
 from studies.settings import Settings, param
 
@@ -53,6 +53,12 @@ class MPCSettings(Settings):
     tuning : str, optional
         A name of ``studies.controllers.TUNINGS`` (``"balanced"``, ``"robust"``); None:
         ``make_mpc``'s default.
+    loop_aware : bool
+        Design for the loop the designer believes (``studies.loop_design``: the run's
+        ``loop`` table and noise, the predictor rig's amplifiers and sensor input; each
+        imperfection as predictor states, move bounds, filter noise and a set point on
+        the converter's grid). False (default): the ideal loop's design; on an ideal loop
+        both are the same controller.
     """
 
     p: int = field(default=70, metadata=param("prediction horizon p", "samples"))
@@ -64,6 +70,7 @@ class MPCSettings(Settings):
         default=None, metadata=param("move weights")
     )
     tuning: str | None = field(default=None, metadata=param("MPC tuning"))
+    loop_aware: bool = field(default=False, metadata=param("loop-aware MPC design"))
 
     def __post_init__(self) -> None:
         p = check_integer("p", self.p, minimum=1, type_error=type_error)
@@ -84,12 +91,18 @@ class MPCSettings(Settings):
         put(self, "m", m)
         put(self, "output_weights", outputs)
         put(self, "move_weights", _weights("move_weights", self.move_weights))
+        put(self, "loop_aware", check_flag("loop_aware", self.loop_aware))
 
 
 def _build(context: ControllerContext) -> LinearMPC:
     from studies.controllers import make_mpc
+    from studies.loop import LoopOptions
+    from studies.loop_design import LoopDesign
 
     s: MPCSettings = context.settings
+    loop = None
+    if s.loop_aware:
+        loop = LoopDesign(context.loop or LoopOptions(), context.model)
     return make_mpc(
         context.rig,
         context.model.discretize(context.Ts),
@@ -98,6 +111,7 @@ def _build(context: ControllerContext) -> LinearMPC:
         output_weights=s.output_weights,
         move_weights=s.move_weights,
         **({} if s.tuning is None else {"tuning": s.tuning}),
+        loop=loop,
     )
 
 
@@ -119,6 +133,7 @@ def _design(s: MPCSettings) -> str:
     return (
         f"tuning '{name}'{default}: output weights {listed(outputs)}, move weights "
         f"{listed(moves)}{own_moves}, terminal weight {tuning.terminal_weight:g}"
+        + (", loop-aware (delay, amplifiers, sensor, quantization)" if s.loop_aware else "")
     )
 
 
@@ -130,7 +145,9 @@ def _build_bytes(s: MPCSettings, n_modes: int) -> int:
     from mpc.condensed import condensed_qp_bytes
 
     nu, ny = len(INPUT_NAMES), len(OUTPUT_NAMES)
-    return condensed_qp_bytes(s.p, s.m, nu, ny, 2 * (n_modes + 1) + nu + ny)
+    # loop-aware: at most a lag and a delay state per input and the sensor's high-pass
+    extra = 2 * nu + 1 if s.loop_aware else 0
+    return condensed_qp_bytes(s.p, s.m, nu, ny, 2 * (n_modes + 1) + nu + ny + extra)
 
 
 register_controller(
