@@ -26,6 +26,11 @@ design by one rule each (docs/controller.md, "The loop-aware design"):
     white noise ``noise_std`` (both added in quadrature), on every channel in proportion:
     each channel's sigma times the largest of the channels' factors (so a coarse encoder
     slows the whole filter instead of shifting its trust onto the sensor film).
+``"integrator"`` (I2, with ``"noise"``)
+    The filter's disturbance integrator (on v_m) slowed by the same factor: its driving
+    noise divided by the largest inflation factor. With the measurement noise alone
+    inflated the integrator still chases the encoder's levels, and a hub held by
+    friction is left in a slow quantization and stick-slip cycle (docs/controller.md).
 ``"set_point"`` (I2)
     The reference of each output read through a converter tracked on the converter's
     levels (``LinearMPC(reference_grid=...)``), and an encoder in counts (issue 20) on
@@ -58,7 +63,7 @@ from studies.loop import ENCODER_QUANTIZER, SENSOR_OUTPUT, LoopOptions, Quantize
 __all__ = ["LOOP_RULES", "NOISE_RULES", "LoopDesign", "loop_design_settings"]
 
 #: The rules of the loop-aware design, in the order they are applied (module docstring).
-LOOP_RULES = ("delay", "amplifier", "sensor", "noise", "set_point")
+LOOP_RULES = ("delay", "amplifier", "sensor", "noise", "integrator", "set_point")
 #: How the ``"noise"`` rule spreads the inflation over the channels (:class:`LoopDesign`).
 NOISE_RULES = ("proportional", "per_channel")
 
@@ -224,11 +229,18 @@ def loop_design_settings(
         if np.any(extra > 0.0):
             # (an encoder in counts has its quantization's floor already, issue 20)
             inflated = np.sqrt(sigma**2 + extra)
+            factor = float(np.max(inflated / sigma))
             if design.noise == "proportional":
                 # every channel by the largest factor: the filter's balance between the
                 # channels stays the ideal design's, its bandwidth falls (docs/controller.md)
-                inflated = sigma * float(np.max(inflated / sigma))
+                inflated = sigma * factor
             est["measurement_noise_std"] = inflated
+            if "integrator" in rules:
+                # the disturbance integrator's noise divided by the same factor: it must
+                # not chase the converter's levels (a quantization and stick-slip cycle)
+                est["input_disturbance_noise_std"] = (
+                    np.asarray(est["input_disturbance_noise_std"], dtype=float) / factor
+                )
     if "set_point" in rules and quantizers:
         out["reference_grid"] = [
             _levels(quantizers[name]) if name in quantizers else None for name in outputs

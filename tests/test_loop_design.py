@@ -232,9 +232,20 @@ def test_noise_inflation_numbers(paper) -> None:
         ("per_channel", np.array([sigma[0] * factor, sigma[1]])),
     ):
         _, out = loop_design_settings(LoopDesign(loop, model, noise=noise), rig, dm, derived)
+        est = out["estimator_options"]
+        np.testing.assert_allclose(est["measurement_noise_std"], expected, rtol=1e-14)
+        # "integrator": the v_m disturbance integrator's noise divided by the same factor
         np.testing.assert_allclose(
-            out["estimator_options"]["measurement_noise_std"], expected, rtol=1e-14
+            est["input_disturbance_noise_std"],
+            derived["estimator_options"]["input_disturbance_noise_std"] / factor,
+            rtol=1e-14,
         )
+    rules = ("delay", "amplifier", "sensor", "noise", "set_point")  # all but "integrator"
+    _, out = loop_design_settings(LoopDesign(loop, model, rules=rules), rig, dm, derived)
+    np.testing.assert_array_equal(
+        out["estimator_options"]["input_disturbance_noise_std"],
+        derived["estimator_options"]["input_disturbance_noise_std"],
+    )
     # the loop's white noise adds in quadrature too (0.01 V on v_oc: per channel exactly)
     loop = LoopOptions(noise_std=(0.0, 0.01))
     _, out = loop_design_settings(
