@@ -60,7 +60,15 @@ from reduced_model.loop_states import (
 )
 from studies.loop import ENCODER_QUANTIZER, SENSOR_OUTPUT, LoopOptions, Quantizer
 
-__all__ = ["LOOP_RULES", "NOISE_RULES", "LoopDesign", "loop_design_settings"]
+__all__ = [
+    "ASSUMED_LOOPS",
+    "LOOP_RULES",
+    "NOISE_RULES",
+    "AssumedLoop",
+    "LoopDesign",
+    "assumed_loop_design",
+    "loop_design_settings",
+]
 
 #: The rules of the loop-aware design, in the order they are applied (module docstring).
 LOOP_RULES = ("delay", "amplifier", "sensor", "noise", "integrator", "set_point")
@@ -247,3 +255,65 @@ def loop_design_settings(
         ]
     out["estimator_options"] = est
     return model, out
+
+
+@dataclass(frozen=True, eq=False)
+class AssumedLoop:
+    """A fixed loop a designer assumes when the real one is unknown (one design for all).
+
+    Attributes
+    ----------
+    options : LoopOptions
+        The assumed delay, noise and converters.
+    amplifier : dict
+        Assumed amplifier dynamics (``RigSpec.amplifier`` fields: time constants in s, slew
+        rates in V/s) put into the designer's rig; empty: the rig's own.
+    rules : tuple of str
+        The :data:`LOOP_RULES` applied to the assumption.
+    description : str
+        What it assumes, for reports.
+    """
+
+    options: LoopOptions
+    amplifier: dict[str, float]
+    rules: tuple[str, ...]
+    description: str
+
+
+#: The fixed designs of docs/controller.md ("A robust alternative"), by name:
+#:
+#: * ``"coarse_adc"``: 12-bit converters on both channels (the encoder over +-10 V, the
+#:   sensor over +-0.1 V, the coarsest of the imperfections study's plausible range, I2),
+#:   with the ``"noise"`` and ``"integrator"`` rules only: no delay, amplifier or
+#:   high-pass states and no set point on a grid (an assumed grid that is not the real
+#:   converter's would put the set point off it). Chosen among three candidates on the
+#:   study's 48 all-on draws (seed 14): this 48 OK; with a 5 ms delay and the typical
+#:   amplifiers (1 ms, 1e4 V/s) assumed too 47; 14-bit converters 45.
+ASSUMED_LOOPS: dict[str, AssumedLoop] = {
+    "coarse_adc": AssumedLoop(
+        options=LoopOptions(
+            quantizers={
+                "v_theta": Quantizer.from_bits(12, -10.0, 10.0),
+                "v_oc": Quantizer.from_bits(12, -0.1, 0.1),
+            }
+        ),
+        amplifier={},
+        rules=("noise", "integrator"),
+        description="12-bit converters assumed on both channels (noise and integrator rules)",
+    )
+}
+
+
+def assumed_loop_design(name: str, rig: RigSpec, model: Any) -> tuple[RigSpec, LoopDesign]:
+    """The designer's rig and :class:`LoopDesign` of the assumed loop ``name``.
+
+    Raises
+    ------
+    InputError
+        Naming ``assumed_loop`` for an unknown name.
+    """
+    entry = ASSUMED_LOOPS.get(name) if isinstance(name, str) else None
+    if entry is None:
+        raise InputError(f"assumed_loop: expected one of {sorted(ASSUMED_LOOPS)}, got {name!r}")
+    believed = rig.replace(amplifier=dict(entry.amplifier)) if entry.amplifier else rig
+    return believed, LoopDesign(entry.options, model, rules=entry.rules)

@@ -375,3 +375,46 @@ def test_mpc_kind_setting_and_the_run(paper) -> None:
     ).estimator.state_names
     with pytest.raises(InputError, match=r"loop_aware"):
         base.with_changes({"controller.loop_aware": 1})
+
+
+def test_assumed_loop_is_one_fixed_design(paper) -> None:
+    # controller.assumed_loop = "coarse_adc": 12-bit converters assumed on both channels,
+    # the noise and integrator rules only, whatever the run's loop: no added state, no
+    # grid, the filter's sigmas times the 12-bit encoder's factor (29.53, as above).
+    from studies.build import build_controller
+    from studies.run import RunSpec
+
+    base = RunSpec.from_dict({})
+    ideal = build_controller(base)
+    fixed = base.with_changes({"controller.assumed_loop": "coarse_adc"})
+    other = fixed.with_changes({"loop.delay": 0.004, "loop.v_theta_bits": 16})
+    a, b = build_controller(fixed), build_controller(other)
+    assert a.estimator.state_names == ideal.estimator.state_names
+    assert a.reference_grid == (None, None)
+    np.testing.assert_array_equal(a.estimator.gain, b.estimator.gain)  # the run's loop unused
+    assert not np.allclose(a.estimator.gain, ideal.estimator.gain)
+    with pytest.raises(InputError, match=r"assumed_loop: must be one of \['coarse_adc'\]"):
+        base.with_changes({"controller.assumed_loop": "fine"})
+    with pytest.raises(InputError, match=r"assumed_loop: a fixed design .* loop_aware"):
+        fixed.with_changes({"controller.loop_aware": True})
+
+
+def test_assumed_loop_noise_numbers(paper) -> None:
+    from studies.controllers import _mpc_settings, _tuning
+    from studies.loop_design import assumed_loop_design
+
+    rig, model = paper
+    dm = model.discretize(TS)
+    derived = _mpc_settings(rig, dm, _tuning("balanced"))
+    sigma = derived["estimator_options"]["measurement_noise_std"]
+    believed, design = assumed_loop_design("coarse_adc", rig, model)
+    assert believed is rig and design.rules == ("noise", "integrator")
+    _, out = loop_design_settings(design, believed, dm, derived)
+    q = Quantizer.from_bits(12, -10.0, 10.0)
+    factor = math.sqrt(1.0 + (q.step / math.sqrt(12.0) / sigma[0]) ** 2)
+    np.testing.assert_allclose(
+        out["estimator_options"]["measurement_noise_std"], sigma * factor, rtol=1e-14
+    )
+    assert "reference_grid" not in out and "du_max" not in out
+    with pytest.raises(InputError, match=r"assumed_loop: expected one of"):
+        assumed_loop_design("fine", rig, model)

@@ -59,6 +59,10 @@ class MPCSettings(Settings):
         imperfection as predictor states, move bounds, filter noise and a set point on
         the converter's grid). False (default): the ideal loop's design; on an ideal loop
         both are the same controller.
+    assumed_loop : str, optional
+        A name of ``studies.loop_design.ASSUMED_LOOPS`` (``"coarse_adc"``): one fixed
+        design for a loop the designer does not know, whatever the run's loop (not with
+        ``loop_aware``). None (default): none.
     """
 
     p: int = field(default=70, metadata=param("prediction horizon p", "samples"))
@@ -71,6 +75,7 @@ class MPCSettings(Settings):
     )
     tuning: str | None = field(default=None, metadata=param("MPC tuning"))
     loop_aware: bool = field(default=False, metadata=param("loop-aware MPC design"))
+    assumed_loop: str | None = field(default=None, metadata=param("assumed loop (fixed design)"))
 
     def __post_init__(self) -> None:
         p = check_integer("p", self.p, minimum=1, type_error=type_error)
@@ -92,19 +97,34 @@ class MPCSettings(Settings):
         put(self, "output_weights", outputs)
         put(self, "move_weights", _weights("move_weights", self.move_weights))
         put(self, "loop_aware", check_flag("loop_aware", self.loop_aware))
+        if self.assumed_loop is not None:
+            from studies.loop_design import ASSUMED_LOOPS  # the one list of assumed loops
+
+            if not isinstance(self.assumed_loop, str) or self.assumed_loop not in ASSUMED_LOOPS:
+                raise InputError(
+                    f"assumed_loop: must be one of {sorted(ASSUMED_LOOPS)}, got "
+                    f"{self.assumed_loop!r}"
+                )
+            if self.loop_aware:
+                raise InputError(
+                    f"assumed_loop: a fixed design for an unknown loop, so loop_aware must "
+                    f"be false, got assumed_loop = {self.assumed_loop!r} with loop_aware = true"
+                )
 
 
 def _build(context: ControllerContext) -> LinearMPC:
     from studies.controllers import make_mpc
     from studies.loop import LoopOptions
-    from studies.loop_design import LoopDesign
+    from studies.loop_design import LoopDesign, assumed_loop_design
 
     s: MPCSettings = context.settings
-    loop = None
+    rig, loop = context.rig, None
     if s.loop_aware:
         loop = LoopDesign(context.loop or LoopOptions(), context.model)
+    elif s.assumed_loop is not None:  # one fixed design, whatever the run's loop
+        rig, loop = assumed_loop_design(s.assumed_loop, rig, context.model)
     return make_mpc(
-        context.rig,
+        rig,
         context.model.discretize(context.Ts),
         p=s.p,
         m=s.m,
@@ -134,6 +154,7 @@ def _design(s: MPCSettings) -> str:
         f"tuning '{name}'{default}: output weights {listed(outputs)}, move weights "
         f"{listed(moves)}{own_moves}, terminal weight {tuning.terminal_weight:g}"
         + (", loop-aware (delay, amplifiers, sensor, quantization)" if s.loop_aware else "")
+        + (f", designed for the assumed loop '{s.assumed_loop}'" if s.assumed_loop else "")
     )
 
 
