@@ -103,7 +103,8 @@ def linear_controller(mpc: object) -> LinearController:
     ----------
     mpc : LinearMPC
         Its estimator must be linear in y in the "current" form (``KalmanEstimator``:
-        ``x_hat(k|k) = x_hat(k|k-1) + M (y - C x_hat(k|k-1))``, attribute ``gain``).
+        ``x_hat(k|k) = x_hat(k|k-1) + M (y - C_m x_hat(k|k-1))``, attribute ``gain``; C_m
+        its ``measurement_matrix`` when it has one, else its ``C``).
 
     Returns
     -------

@@ -202,6 +202,12 @@ def loop_design_settings(
                 "(LoopDesign(options, model)) to add the delay, lag or high-pass states"
             )
         a, b, c, d = design.model.state_space(outputs)
+        n_x = int(np.asarray(model.A).shape[0])
+        if n_x not in (a.shape[0], a.shape[0] + n_u):  # the feedthrough's u_{k-1} (C3)
+            raise InputError(
+                f"model: the continuous predictor of the LoopDesign has {a.shape[0]} states, "
+                f"the discrete one {n_x}: they must be the same model"
+            )
         ss = LoopStateSpace(a, b, c, d, state_names=tuple(design.model.state_names))
         if math.isfinite(tau_s) and SENSOR_OUTPUT in outputs:
             # I7: the film's charge read through R: m = tau s / (1 + tau s) v_oc

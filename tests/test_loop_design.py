@@ -335,6 +335,8 @@ def test_design_refuses_a_delay_beyond_ts_and_a_missing_model(paper) -> None:
         make_mpc(rig, dm, loop=LoopDesign(LoopOptions(delay=0.02), model))
     with pytest.raises(InputError, match=r"model: the loop-aware design needs the continuous"):
         make_mpc(rig, dm, loop=LoopDesign(LoopOptions(delay=0.005)))
+    with pytest.raises(InputError, match=r"model: the continuous predictor .* 6 states"):
+        make_mpc(rig, dm, loop=LoopDesign(LoopOptions(delay=0.005), AssumedModesModel(rig, 2)))
 
 
 def test_reference_grid_is_checked() -> None:
@@ -418,3 +420,26 @@ def test_assumed_loop_noise_numbers(paper) -> None:
     assert "reference_grid" not in out and "du_max" not in out
     with pytest.raises(InputError, match=r"assumed_loop: expected one of"):
         assumed_loop_design("fine", rig, model)
+
+
+def test_array_rig_gets_delay_states_for_every_input(tmp_path) -> None:
+    # A rig with a second actuator and sensors (issue 20; tests/test_arrays.py's file):
+    # one delayed input per input, no grid without converters, and the law still equal to
+    # the steps (1e-9 V, as above).
+    from tests.test_arrays import ARRAY_FILE
+
+    path = tmp_path / "array.toml"
+    path.write_text(ARRAY_FILE)
+    rig = RigSpec.from_toml(path)
+    model = AssumedModesModel(rig, 2)
+    mpc = make_mpc(rig, model.discretize(TS), loop=LoopDesign(LoopOptions(delay=0.003), model))
+    names = mpc.estimator.state_names
+    assert [n for n in names if n.endswith("_prev")] == ["v_m_prev", "v_p_prev", "v_p2_prev"]
+    assert mpc.reference_grid == (None,) * len(rig.output_names)
+    law = linear_controller(mpc)
+    rng = np.random.default_rng(2)
+    Y = 1e-4 * rng.standard_normal((30, len(rig.output_names)))
+    r = np.zeros(len(rig.output_names))
+    mpc.reset()
+    U = np.array([mpc.step(y, r) for y in Y])
+    np.testing.assert_allclose(law.simulate(Y, r), U, rtol=0, atol=1e-9)
