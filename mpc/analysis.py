@@ -103,7 +103,8 @@ def linear_controller(mpc: object) -> LinearController:
     ----------
     mpc : LinearMPC
         Its estimator must be linear in y in the "current" form (``KalmanEstimator``:
-        ``x_hat(k|k) = x_hat(k|k-1) + M (y - C x_hat(k|k-1))``, attribute ``gain``).
+        ``x_hat(k|k) = x_hat(k|k-1) + M (y - C_m x_hat(k|k-1))``, attribute ``gain``; C_m
+        its ``measurement_matrix`` when it has one, else its ``C``).
 
     Returns
     -------
@@ -125,7 +126,9 @@ def linear_controller(mpc: object) -> LinearController:
         )
     pb = q.problem
     nu, ny = pb.nu, pb.ny
-    A, B, Cm = np.asarray(est.A), np.asarray(est.B), np.asarray(est.C)
+    A, B = np.asarray(est.A), np.asarray(est.B)
+    # What the filter reads (a sensor behind a high-pass: not the predicted C)
+    Cm = np.asarray(getattr(est, "measurement_matrix", est.C))
     M = np.asarray(est.gain)
     na = A.shape[0]
     F = np.eye(na) - M @ Cm

@@ -26,6 +26,7 @@ from fem_plant.rig import EncoderSpec, RigSpec
 from mpc import KalmanEstimator, LinearMPC, MPCError, PDController, PIController
 from mpc.defaults import HORIZON_M
 from mpc.pd import PD_BANDWIDTH_RATIO, PD_DAMPING, PD_FILTER_RATIO
+from studies.loop_design import LoopDesign, loop_design_settings
 
 __all__ = [
     "DEFAULT_TUNING",
@@ -282,6 +283,7 @@ def make_mpc(
     tuning: str | MPCTuning = DEFAULT_TUNING,
     set_point: float | None = None,
     scale_to_rig: bool = True,
+    loop: LoopDesign | None = None,
     **options: Any,
 ) -> LinearMPC:
     """The paper's MPC on ``model``, every setting derived from ``rig`` by a stated rule.
@@ -330,6 +332,12 @@ def make_mpc(
         Put the motor's move weight and filter noise on the rig's scale (rule 3; default).
         False: the tuning's values as they are on any rig, the design before issue 21
         (what the shipped studies were run with).
+    loop : LoopDesign, optional
+        The loop the designer believes (:class:`studies.loop_design.LoopDesign`: a
+        ``LoopOptions`` and the continuous predictor): its delay, the rig's amplifier lags
+        and slew rates, the sensor's high-pass, the converters' quantization and noise
+        enter the design (docs/controller.md, "The loop-aware design"). None (default):
+        an ideal loop; an ideal loop and rig give the same controller either way.
     **options
         Any other :class:`mpc.LinearMPC` argument (``du_min``, ``y_max``, ``solver``,
         ``terminal_weight``, ...); given ones override the derived ones (``estimator``
@@ -372,6 +380,14 @@ def make_mpc(
     if tip_row is not None:
         model = _replace_matrices(model, C=_with_row(model.C, 1, tip_row))
     derived = _mpc_settings(rig, model, tune)
+    if loop is not None:  # the loop's known imperfections (studies.loop_design)
+        model, derived = loop_design_settings(loop, rig, model, derived)
+        n_x = int(np.asarray(model.A).shape[0])
+        if tip_row is not None and n_x > tip_row.size:
+            # Rule 3 on the loop's predictor: it was rebuilt from the continuous model, its
+            # added states (delay, lags, high-pass) appended, and none moves the tip.
+            row = np.concatenate([tip_row, np.zeros(n_x - tip_row.size)])
+            model = _replace_matrices(model, C=_with_row(model.C, 1, row))
     est_options = derived.pop("estimator_options")
     if tip_row is not None:
         tip_scale = tune.tip_scale_fraction * rig.beam.length  # m of tip deflection

@@ -30,6 +30,7 @@ if TYPE_CHECKING:  # typing only: the registry is read by modules these import
     from fem_plant.rig import RigSpec
     from reduced_model import AssumedModesModel
     from studies.harness import Controller
+    from studies.loop import LoopOptions
     from studies.plant import Plant
     from studies.run import RunSpec
 
@@ -64,6 +65,9 @@ class ControllerContext:
     set_point : float, optional
         The run's hub set point, rad (None: not known); the MPC's derived horizon is
         designed for it (``studies.mpc_design``).
+    loop : LoopOptions, optional
+        The run's loop as the designer believes it (its delay, noise and converters;
+        None: not given, an ideal loop).
     """
 
     rig: RigSpec
@@ -71,6 +75,7 @@ class ControllerContext:
     Ts: float
     settings: Any
     set_point: float | None = None
+    loop: LoopOptions | None = None
 
 
 @dataclass(frozen=True, eq=False)

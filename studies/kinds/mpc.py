@@ -61,6 +61,16 @@ class MPCSettings(Settings):
         Put the motor's move weight and filter noise on the predictor rig's scale (issue
         21, ``studies.mpc_design.move_weight_factor``; default); False: the tuning's values
         unscaled, the design the studies published before issue 21 were run with.
+    loop_aware : bool
+        Design for the loop the designer believes (``studies.loop_design``: the run's
+        ``loop`` table and noise, the predictor rig's amplifiers and sensor input; each
+        imperfection as predictor states, move bounds, filter noise and a set point on
+        the converter's grid). False (default): the ideal loop's design; on an ideal loop
+        both are the same controller.
+    assumed_loop : str, optional
+        A name of ``studies.loop_design.ASSUMED_LOOPS`` (``"coarse_adc"``): one fixed
+        design for a loop the designer does not know, whatever the run's loop (not with
+        ``loop_aware``). None (default): none.
     """
 
     p: int | None = field(default=None, metadata=param("prediction horizon p", "samples"))
@@ -73,6 +83,8 @@ class MPCSettings(Settings):
     )
     tuning: str | None = field(default=None, metadata=param("MPC tuning"))
     scale_to_rig: bool = field(default=True, metadata=param("weights on the rig's scale"))
+    loop_aware: bool = field(default=False, metadata=param("loop-aware MPC design"))
+    assumed_loop: str | None = field(default=None, metadata=param("assumed loop (fixed design)"))
 
     def __post_init__(self) -> None:
         p = None if self.p is None else check_integer("p", self.p, minimum=1, type_error=type_error)
@@ -94,14 +106,35 @@ class MPCSettings(Settings):
         put(self, "output_weights", outputs)
         put(self, "move_weights", _weights("move_weights", self.move_weights))
         put(self, "scale_to_rig", check_flag("scale_to_rig", self.scale_to_rig))
+        put(self, "loop_aware", check_flag("loop_aware", self.loop_aware))
+        if self.assumed_loop is not None:
+            from studies.loop_design import ASSUMED_LOOPS  # the one list of assumed loops
+
+            if not isinstance(self.assumed_loop, str) or self.assumed_loop not in ASSUMED_LOOPS:
+                raise InputError(
+                    f"assumed_loop: must be one of {sorted(ASSUMED_LOOPS)}, got "
+                    f"{self.assumed_loop!r}"
+                )
+            if self.loop_aware:
+                raise InputError(
+                    f"assumed_loop: a fixed design for an unknown loop, so loop_aware must "
+                    f"be false, got assumed_loop = {self.assumed_loop!r} with loop_aware = true"
+                )
 
 
 def _build(context: ControllerContext) -> LinearMPC:
     from studies.controllers import make_mpc
+    from studies.loop import LoopOptions
+    from studies.loop_design import LoopDesign, assumed_loop_design
 
     s: MPCSettings = context.settings
+    rig, loop = context.rig, None
+    if s.loop_aware:
+        loop = LoopDesign(context.loop or LoopOptions(), context.model)
+    elif s.assumed_loop is not None:  # one fixed design, whatever the run's loop
+        rig, loop = assumed_loop_design(s.assumed_loop, rig, context.model)
     return make_mpc(
-        context.rig,
+        rig,
         context.model.discretize(context.Ts),
         p=s.p,
         m=s.m,
@@ -110,6 +143,7 @@ def _build(context: ControllerContext) -> LinearMPC:
         set_point=context.set_point,
         scale_to_rig=s.scale_to_rig,
         **({} if s.tuning is None else {"tuning": s.tuning}),
+        loop=loop,
     )
 
 
@@ -143,6 +177,8 @@ def _design(s: MPCSettings) -> str:
     return (
         f"tuning '{name}'{default}: output weights {listed(outputs)}, move weights "
         f"{listed(moves)}{own_moves}, terminal weight {tuning.terminal_weight:g}"
+        + (", loop-aware (delay, amplifiers, sensor, quantization)" if s.loop_aware else "")
+        + (f", designed for the assumed loop '{s.assumed_loop}'" if s.assumed_loop else "")
     )
 
 
@@ -154,7 +190,9 @@ def _build_bytes(s: MPCSettings, n_modes: int) -> int:
     from mpc.condensed import condensed_qp_bytes
 
     nu, ny = len(INPUT_NAMES), len(OUTPUT_NAMES)
-    return condensed_qp_bytes(_p_bound(s), s.m, nu, ny, 2 * (n_modes + 1) + nu + ny)
+    # loop-aware: at most a lag and a delay state per input and the sensor's high-pass
+    extra = 2 * nu + 1 if s.loop_aware else 0
+    return condensed_qp_bytes(_p_bound(s), s.m, nu, ny, 2 * (n_modes + 1) + nu + ny + extra)
 
 
 #: The horizon the memory estimates assume when p is derived (``MPCSettings.p = None``),
