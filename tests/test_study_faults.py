@@ -137,7 +137,9 @@ def test_the_paper_job_under_a_signal_keeps_its_finished_runs(tmp_path, signum, 
     unclosed paper.rrd. Now SIGTERM is Ctrl-C: each finished run is in runs/ and in a valid
     paper.rrd, and the one line says so."""
     out = tmp_path / "paper"
-    proc = start(cli("paper", "--plant", "reduced", "--duration", "20", "--out", str(out)))
+    # 60 s runs: the signal must land while the MPC's run (the third) is still going; at
+    # 20 s the whole reduced job could finish between the check and the kill under load.
+    proc = start(cli("paper", "--plant", "reduced", "--duration", "60", "--out", str(out)))
     with tracked(proc):
         runs = out / "runs"
         wait_until(lambda: runs.exists() and len(list(runs.glob("*.npz"))) >= 2, 120, "2 runs")
