@@ -152,25 +152,26 @@ def test_boundary_of_the_previous_defaults() -> None:
 
 
 def _study_design(rig, model):
-    """The design the shipped study was run with (before issue 21): p = 70 and the
-    tuning's move weights and filter noise unscaled; the defaults now scale them to the
-    predictor's rig (studies.mpc_design), which the study's published results predate."""
-    return make_mpc(rig, model, p=70, scale_to_rig=False)
+    """The design the shipped study was run with (model version 3): the defaults, each
+    setting derived from the predictor's rig (studies.mpc_design: p by G5's rule, the motor
+    move weight and filter noise on the rig's scale)."""
+    return make_mpc(rig, model)
 
 
 def test_boundary_matches_the_fem_study() -> None:
     """The shipped EI/J_h study (docs/studies/ei_jh_grid, 45 FEM cases, run with the current
     defaults) against the linear loop of the same controller around the 8-mode truth: the
-    6 cases the FEM run marks unstable (the J_h +100 % row from EI 0 % up: actuator limit
-    cycles; the linear boundary is at EI -2.7 %) are exactly the linearly unstable ones
-    (spectral radius > 1), and every ok case is linearly stable. A wrong law, plant or
+    7 cases the FEM run marks unstable (the J_h +100 % row from EI -20 % up: actuator limit
+    cycles) are exactly the linearly unstable ones (spectral radius > 1), and every ok case
+    is linearly stable. Under the fixed design of model version 2 (p = 70, weights
+    unscaled) the same agreement held for its 6 (the row from EI 0 %). A wrong law, plant or
     criterion would break the case-for-case agreement. (With the robust tuning the same
     agreement held for its 9 unstable cases.)"""
     truth = RigSpec.paper()
     with (STUDY / "cases.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 45
-    assert sum(row["status"] == "unstable" for row in rows) == 6
+    assert sum(row["status"] == "unstable" for row in rows) == 7
     for row in rows:
         errors = {
             name: float(row[f"predictor.errors.{name}"])
