@@ -300,6 +300,28 @@ def _linearized_state_space(lin) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return a, b, c
 
 
+def _errors_against_linearization(plant, rig, *, check_output: bool = False) -> np.ndarray:
+    """Max |FEM - linearization| / max |linearization| of [tip deflection, v_oc] over 30
+    random piezo commands (+-200 V, seed 0) at 10 ms: the FEM's clamped linearization
+    stepped exactly with the rig's amplifier (AmplifiedLinearStep). ``check_output``: the
+    FEM's reported v_p is the exact amplifier output at every sample (1e-12)."""
+    outputs = ("tip_deflection", "v_oc")
+    a, b, c = _linearized_state_space(plant.linearized("clamped", outputs))
+    stepper = AmplifiedLinearStep(a, b, AmplifierDynamics(rig.amplifier))
+    rng = np.random.default_rng(0)
+    x, amp = np.zeros(a.shape[0]), np.zeros(2)
+    fem, lin = [], []
+    for v_p in rng.uniform(-200.0, 200.0, 30):
+        x, amp = stepper.step(x, amp, np.array([0.0, v_p]), 0.01)
+        plant.step([0.0, v_p], 0.01)
+        lin.append(c @ x)
+        fem.append([plant.signals[k] for k in outputs])
+        if check_output:
+            assert plant.signals["v_p"] == pytest.approx(amp[1], rel=1e-12, abs=1e-9)
+    fem, lin = np.array(fem), np.array(lin)
+    return np.max(np.abs(fem - lin), axis=0) / np.max(np.abs(lin), axis=0)
+
+
 def test_fem_matches_its_linearization_stepped_exactly_with_the_amplifier(paper_rig):
     # Reference: the FEM's own linearization (clamped hub, M D K B C) driven by the exact
     # amplifier output (AmplifiedLinearStep): isolates how the FEM applies a(t) (symbolic
@@ -317,20 +339,7 @@ def test_fem_matches_its_linearization_stepped_exactly_with_the_amplifier(paper_
 
     rig = _rig(paper_rig, piezo_time_constant=2e-3, piezo_slew_rate=2e4)
     plant = FemPlant(rig, drive="prescribed", n_elements=8)
-    outputs = ("tip_deflection", "v_oc")
-    a, b, c = _linearized_state_space(plant.linearized("clamped", outputs))
-    stepper = AmplifiedLinearStep(a, b, AmplifierDynamics(rig.amplifier))
-    rng = np.random.default_rng(0)
-    x, amp = np.zeros(a.shape[0]), np.zeros(2)
-    fem, lin = [], []
-    for v_p in rng.uniform(-200.0, 200.0, 30):
-        x, amp = stepper.step(x, amp, np.array([0.0, v_p]), 0.01)
-        plant.step([0.0, v_p], 0.01)
-        lin.append(c @ x)
-        fem.append([plant.signals[k] for k in outputs])
-        assert plant.signals["v_p"] == pytest.approx(amp[1], rel=1e-12, abs=1e-9)
-    fem, lin = np.array(fem), np.array(lin)
-    errors = np.max(np.abs(fem - lin), axis=0) / np.max(np.abs(lin), axis=0)
+    errors = _errors_against_linearization(plant, rig, check_output=True)
     assert np.all(errors < 0.025), errors
 
 
@@ -346,19 +355,7 @@ def test_fem_resolves_a_slew_ramp_shorter_than_its_step(paper_rig):
 
     rig = _rig(paper_rig, piezo_time_constant=1e-5, piezo_slew_rate=5e5)
     plant = FemPlant(rig, drive="prescribed", n_elements=8)
-    outputs = ("tip_deflection", "v_oc")
-    a, b, c = _linearized_state_space(plant.linearized("clamped", outputs))
-    stepper = AmplifiedLinearStep(a, b, AmplifierDynamics(rig.amplifier))
-    rng = np.random.default_rng(0)
-    x, amp = np.zeros(a.shape[0]), np.zeros(2)
-    fem, lin = [], []
-    for v_p in rng.uniform(-200.0, 200.0, 30):
-        x, amp = stepper.step(x, amp, np.array([0.0, v_p]), 0.01)
-        plant.step([0.0, v_p], 0.01)
-        lin.append(c @ x)
-        fem.append([plant.signals[k] for k in outputs])
-    fem, lin = np.array(fem), np.array(lin)
-    errors = np.max(np.abs(fem - lin), axis=0) / np.max(np.abs(lin), axis=0)
+    errors = _errors_against_linearization(plant, rig)
     assert np.all(errors < 6e-3), errors
 
 
@@ -383,17 +380,5 @@ def test_fem_amplifier_error_falls_with_the_step(paper_rig):
 
     rig = _rig(paper_rig, piezo_time_constant=2e-3, piezo_slew_rate=2e4)
     plant = FemPlant(rig, drive="prescribed", step_size=5e-4)
-    outputs = ("tip_deflection", "v_oc")
-    a, b, c = _linearized_state_space(plant.linearized("clamped", outputs))
-    stepper = AmplifiedLinearStep(a, b, AmplifierDynamics(rig.amplifier))
-    rng = np.random.default_rng(0)
-    x, amp = np.zeros(a.shape[0]), np.zeros(2)
-    fem, lin = [], []
-    for v_p in rng.uniform(-200.0, 200.0, 30):
-        x, amp = stepper.step(x, amp, np.array([0.0, v_p]), 0.01)
-        plant.step([0.0, v_p], 0.01)
-        lin.append(c @ x)
-        fem.append([plant.signals[k] for k in outputs])
-    fem, lin = np.array(fem), np.array(lin)
-    errors = np.max(np.abs(fem - lin), axis=0) / np.max(np.abs(lin), axis=0)
+    errors = _errors_against_linearization(plant, rig)
     assert np.all(errors < 3e-3), errors

@@ -65,31 +65,11 @@ REFERENCE = {
             "steady_state_error_rad": -0.41407098842483403,
         },
     },
-    # Version 3: issue 21's design procedure (the paper's rig unchanged: p = 70, factor 1)
-    # and the FEM's slew-ramp boundaries (these three runs have ideal amplifiers).
-    3: {
-        "52a4a1e933b1": {
-            "peak_tip_deflection_m": 0.0647199882483794,
-            "rms_tip_deflection_m": 0.019103153998493227,
-            "effort_v_m_V2s": 384.6180048222556,
-            "effort_v_p_V2s": 52463.715542842874,
-            "steady_state_error_rad": -0.014258782753991506,
-        },
-        "62b435840f78": {
-            "peak_tip_deflection_m": 0.06491593237757057,
-            "rms_tip_deflection_m": 0.02666543573648694,
-            "effort_v_m_V2s": 382.79442348972395,
-            "effort_v_p_V2s": 38003.931594968875,
-            "steady_state_error_rad": -0.5551068602831961,
-        },
-        "54ce95fcca64": {
-            "peak_tip_deflection_m": 0.1225024795906397,
-            "rms_tip_deflection_m": 0.060660487398206765,
-            "effort_v_m_V2s": 531.509089744425,
-            "steady_state_error_rad": -0.41407098842483403,
-        },
-    },
 }
+#: Version 3 (issue 21's design procedure, the FEM's slew-ramp boundaries) left these
+#: three runs as they were: the paper's rig keeps its design bit for bit (p = 70, factor
+#: 1) and they have ideal amplifiers.
+REFERENCE[3] = REFERENCE[2]
 RUNS = {
     "52a4a1e933b1": {"plant": "reduced", "manoeuvre": {"duration": 2.0}},
     "62b435840f78": {"manoeuvre": {"duration": 1.0}},
