@@ -269,7 +269,7 @@ def _identification_parsers(sub: Any) -> None:
     )
     identify.add_argument(
         "--no-static-correction", action="store_true",
-        help="the model without the truncated modes' static part (S1)",
+        help="the model without the truncated modes' static part (S1; off by itself on a rig with [[sensors]])",
     )  # fmt: skip
     identify.add_argument("--quiet", action="store_true", help="no summary output")
 
@@ -321,11 +321,11 @@ def _identify(args: argparse.Namespace) -> int:
     from fem_plant.rig import RigSpec
     from studies.identification import identify
     from studies.identification_report import write_identification
-    from studies.measurement import read_measurement, rig_signals
+    from studies.measurement import read_measurement, rig_signals, rig_units
 
     rig = RigSpec.from_toml(args.rig) if args.rig is not None else RigSpec.paper()
     inputs, outputs = rig_signals(rig)
-    data = read_measurement(args.data, inputs, outputs)
+    data = read_measurement(args.data, inputs, outputs, units=rig_units(rig))
     if args.out.suffix != ".toml":
         raise InputError(f"--out: must name a .toml rig file, got {str(args.out)!r}")
     if args.modes < 1:
@@ -346,7 +346,7 @@ def _identify(args: argparse.Namespace) -> int:
                 delay=args.delay,
                 n_modes=args.modes,
                 damping=args.damping,
-                static_correction=not args.no_static_correction,
+                static_correction=False if args.no_static_correction else None,
             )
     except InputError as err:
         if str(err).startswith("fixed:"):

@@ -35,6 +35,17 @@ Default measurement noise (:data:`DEFAULT_NOISE`), an assumption for a rig read 
 k_theta, a potentiometer's wiper noise and pickup) and 20 uV RMS on the film's channel
 (a shielded, buffered piezo input), each followed by a 16-bit ADC over +-10 V and +-1 V
 (the film's channel with a gain of 10 before it: steps of 0.31 mV and 31 uV).
+
+The sensors of a rig's ``[[sensors]]`` (docs/rigs.md) are recorded too, each in its own
+unit, with a default noise stated in the quantity it measures (:data:`SENSOR_NOISE`,
+converted to its output by the sensor's own gain: :func:`default_noise`) and the
+converter of :func:`default_quantizers`: a strain gauge 1 microstrain RMS (a bridge
+amplifier's noise and pickup over the 50 Hz band), an accelerometer 0.01 m/s^2 RMS (about
+1 mg: a MEMS or piezoelectric accelerometer's noise density of 150 ug/sqrt(Hz) over the
+band), a tip position sensor 20 um RMS (an optical or laser triangulation sensor), a film
+20 uV RMS (as ``v_oc``); each then through a 16-bit ADC over +-10 V (a film's over +-1 V,
+as ``v_oc``'s). An encoder in counts has no noise and no ADC: it counts, and the loop
+reads it in whole counts (:data:`studies.loop.ENCODER_QUANTIZER`).
 """
 
 from __future__ import annotations
@@ -46,16 +57,28 @@ from dataclasses import dataclass
 import numpy as np
 
 from fem_plant.errors import InputError
-from fem_plant.rig import RigSpec
-from studies.measurement import EXPECTED_UNITS, Measurement, rig_signals
+from fem_plant.rig import (
+    AccelerometerSpec,
+    EncoderSpec,
+    FilmSensorSpec,
+    RigSpec,
+    SensorSpec,
+    StrainGaugeSpec,
+    TipPositionSpec,
+)
+from studies.measurement import Measurement, rig_signals, rig_units
 
 __all__ = [
     "CHIRP_FRACTION",
     "DEFAULT_NOISE",
     "DEFAULT_QUANTIZER_BITS",
     "MOTOR_FRACTION",
+    "SENSOR_ADC",
+    "SENSOR_NOISE",
     "TESTS",
     "ExperimentSpec",
+    "default_noise",
+    "default_quantizers",
     "experiment_commands",
     "run_experiment",
 ]
@@ -73,6 +96,63 @@ DEFAULT_QUANTIZER_BITS: dict[str, tuple[int, float, float]] = {
     "v_theta": (16, -10.0, 10.0),
     "v_oc": (16, -1.0, 1.0),
 }
+#: Default white noise of a ``[[sensors]]`` sensor by kind (``type``): (RMS, the unit of
+#: the quantity it is stated in); :func:`default_noise` converts it to the sensor's output
+#: with the sensor's own gain (module docstring: assumptions).
+SENSOR_NOISE: dict[str, tuple[float, str]] = {
+    "strain_gauge": (1e-6, "strain"),
+    "accelerometer": (1e-2, "m/s^2"),
+    "tip_position": (2e-5, "m"),
+    "encoder": (0.0, "counts"),
+    "piezo_film": (2e-5, "V"),
+}
+#: The ADC of a ``[[sensors]]`` sensor by kind: (bits, lower, upper) in its output unit;
+#: none for an encoder (it counts; module docstring).
+SENSOR_ADC: dict[str, tuple[int, float, float]] = {
+    "strain_gauge": (16, -10.0, 10.0),
+    "accelerometer": (16, -10.0, 10.0),
+    "tip_position": (16, -10.0, 10.0),
+    "piezo_film": (16, -1.0, 1.0),
+}
+
+
+def _sensor_gain(sensor: SensorSpec) -> float:
+    """Output per unit of the quantity :data:`SENSOR_NOISE` states the sensor's noise in."""
+    if isinstance(sensor, StrainGaugeSpec):
+        return abs(sensor.bridge_gain * sensor.gauge_factor)  # V per unit strain
+    if isinstance(sensor, AccelerometerSpec | TipPositionSpec):
+        return abs(sensor.sensitivity)  # V per m/s^2, V per m
+    if isinstance(sensor, EncoderSpec | FilmSensorSpec):
+        return 1.0  # counts, V
+    raise InputError(f"sensors: no default noise for a sensor of type {type(sensor).__name__}")
+
+
+def default_noise(rig: RigSpec) -> dict[str, float]:
+    """The default white-noise RMS of each of the rig's outputs, in the output's unit.
+
+    :data:`DEFAULT_NOISE` for ``v_theta`` and ``v_oc``; for each sensor of
+    ``rig.sensors``, :data:`SENSOR_NOISE` of its kind times its gain (a strain gauge:
+    ``1e-6 |bridge_gain gauge_factor|`` V; an accelerometer ``0.01 |sensitivity|`` V; a tip
+    position sensor ``2e-5 |sensitivity|`` V; a film 2e-5 V; an encoder 0 counts).
+    """
+    out = dict(DEFAULT_NOISE)
+    for sensor in rig.sensors:
+        out[sensor.name] = SENSOR_NOISE[sensor.kind][0] * _sensor_gain(sensor)
+    return out
+
+
+def default_quantizers(rig: RigSpec) -> dict[str, tuple[int, float, float]]:
+    """The ADC of each of the rig's outputs: (bits, lower, upper) in the output's unit.
+
+    :data:`DEFAULT_QUANTIZER_BITS` for ``v_theta`` and ``v_oc``, :data:`SENSOR_ADC` by
+    kind for each sensor of ``rig.sensors`` (none for an encoder in counts, which the loop
+    reads in whole counts).
+    """
+    out = dict(DEFAULT_QUANTIZER_BITS)
+    for sensor in rig.sensors:
+        if sensor.kind in SENSOR_ADC:
+            out[sensor.name] = SENSOR_ADC[sensor.kind]
+    return out
 
 
 @dataclass(frozen=True)
@@ -89,9 +169,11 @@ class ExperimentSpec:
     Ts : float
         Sample time of the acquisition, s (0.01: G5).
     noise : dict[str, float] or None
-        White noise RMS by output name, V; None: :data:`DEFAULT_NOISE`; ``{}``: none.
+        White noise RMS by output name, in the output's unit (V; counts for an encoder);
+        None: :func:`default_noise`; ``{}``: none.
     quantize : bool
-        Quantize each output with :data:`DEFAULT_QUANTIZER_BITS` (default True).
+        Quantize each output with :func:`default_quantizers` (default True; an encoder in
+        counts is read in whole counts either way).
     delay : float
         The loop's delay between the recorded command and its application, s (I1; 0).
     seed : int
@@ -133,15 +215,28 @@ class ExperimentSpec:
             for name, value in self.noise.items():
                 if not (isinstance(value, int | float) and 0 <= value < math.inf):
                     raise InputError(
-                        f"noise.{name}: must be a non-negative RMS in V, got {value!r}"
+                        f"noise.{name}: must be a non-negative RMS in the output's unit "
+                        f"(V; counts for an encoder), got {value!r}"
                     )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer):
             raise InputError(f"seed: must be an integer, got {self.seed!r}")
 
-    def noise_of(self, outputs: Sequence[str]) -> tuple[float, ...]:
-        """The noise RMS of each output, V (0 for one without a stated level)."""
-        levels = DEFAULT_NOISE if self.noise is None else self.noise
-        unknown = [n for n in levels if n not in outputs and n not in DEFAULT_NOISE]
+    def noise_of(
+        self, outputs: Sequence[str], defaults: dict[str, float] | None = None
+    ) -> tuple[float, ...]:
+        """The noise RMS of each output, in its unit (0 for one without a stated level).
+
+        Parameters
+        ----------
+        outputs : sequence of str
+            The plant's outputs.
+        defaults : dict[str, float], optional
+            The levels used when :attr:`noise` is None (:func:`default_noise` of the rig);
+            default :data:`DEFAULT_NOISE`.
+        """
+        defaults = DEFAULT_NOISE if defaults is None else defaults
+        levels = defaults if self.noise is None else self.noise
+        unknown = [n for n in levels if n not in outputs and n not in defaults]
         if unknown:
             raise InputError(f"noise: unknown output(s) {unknown}; the rig has {list(outputs)}")
         return tuple(float(levels.get(n, 0.0)) for n in outputs)
@@ -209,8 +304,9 @@ def run_experiment(rig: RigSpec, spec: ExperimentSpec | None = None) -> Measurem
     -------
     Measurement
         ``time`` and the commands ``v_m``, ``v_p`` (V) sent at each sample, the outputs
-        the rig has (V) as read at each sample (through the sensor's input resistance, the
-        noise and the ADCs), and notes naming the tests, the noise, the seed, the delay.
+        the rig has (V; a sensor of ``rig.sensors`` in its unit, counts for an encoder) as
+        read at each sample (through the sensor's input resistance, the noise and the
+        ADCs), and notes naming the tests, the noise, the seed, the delay.
     """
     from fem_plant import FemPlant
     from studies.harness import OpenLoop, simulate
@@ -220,12 +316,13 @@ def run_experiment(rig: RigSpec, spec: ExperimentSpec | None = None) -> Measurem
     inputs, outputs = rig_signals(rig)
     u, described = experiment_commands(rig, spec)
     plant = FemPlant(rig) if spec.n_elements is None else FemPlant(rig, spec.n_elements)
-    noise = spec.noise_of(plant.outputs)
+    noise = spec.noise_of(plant.outputs, default_noise(rig))
+    converters = default_quantizers(rig)
     quantizers = {}
     if spec.quantize:
         for name in plant.outputs:
-            if name in DEFAULT_QUANTIZER_BITS:
-                quantizers[name] = Quantizer.from_bits(*DEFAULT_QUANTIZER_BITS[name])
+            if name in converters:
+                quantizers[name] = Quantizer.from_bits(*converters[name])
     loop = LoopOptions(delay=float(spec.delay), noise_std=noise, quantizers=quantizers)
     k_total = u.shape[0]
 
@@ -250,12 +347,18 @@ def run_experiment(rig: RigSpec, spec: ExperimentSpec | None = None) -> Measurem
     for j, name in enumerate(run.outputs):
         if name in outputs:
             signals[name] = run.measurement[:, j]
-    noise_text = ", ".join(f"{n}={v:g} V" for n, v in zip(plant.outputs, noise, strict=True))
+    units = rig_units(rig)
+    noise_text = ", ".join(
+        f"{n}={v:g} {units.get(n, 'V')}" for n, v in zip(plant.outputs, noise, strict=True)
+    )
     adc = ", ".join(
-        f"{n}={b} bit over [{lo:g}, {hi:g}] V"
-        for n, (b, lo, hi) in DEFAULT_QUANTIZER_BITS.items()
+        f"{n}={b} bit over [{lo:g}, {hi:g}] {units.get(n, 'V')}"
+        for n, (b, lo, hi) in converters.items()
         if n in quantizers
     )
+    counted = [s.name for s in rig.sensors if isinstance(s, EncoderSpec)]
+    if counted:
+        adc = ", ".join(filter(None, [adc, *(f"{n}=whole counts" for n in counted)]))
     notes = {
         "source": "python -m studies experiment: the FEM truth of the rig file",
         "tests": ", ".join(described),
@@ -264,5 +367,4 @@ def run_experiment(rig: RigSpec, spec: ExperimentSpec | None = None) -> Measurem
         "quantizers": adc or "none",
         "seed": str(int(spec.seed)),
     }
-    units = {n: EXPECTED_UNITS.get(n, "V") for n in signals}
-    return Measurement(run.sample_time, signals, units, notes)
+    return Measurement(run.sample_time, signals, {n: units[n] for n in signals}, notes)

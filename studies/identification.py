@@ -112,8 +112,8 @@ PARAMETERS: dict[str, Parameter] = {
 }
 
 
-def _offset(name: str) -> Parameter:
-    return Parameter(f"offset.{name}", f"offset of {name}", "V", log=False)
+def _offset(name: str, unit: str = "V") -> Parameter:
+    return Parameter(f"offset.{name}", f"offset of {name}", unit, log=False)
 
 
 def rig_value(rig: RigSpec, name: str) -> float:
@@ -211,7 +211,9 @@ class GreyBoxModel:
         size = n + n_l + n_z
         # G7: the truncated modes' Kelvin-Voigt lag on the feedthrough (Notes)
         alpha = 0.0
-        if lagged_feedthrough and damping == "stiffness" and np.any(d != 0.0):
+        # only the correction's feedthrough: an accelerometer's D (the kept modes'
+        # accelerations, issue 20) is instantaneous
+        if lagged_feedthrough and static_correction and damping == "stiffness" and np.any(d):
             alpha = 2.0 * rig.damping_ratio / model.natural_frequencies("clamped")[0]
         n_r = n_u if alpha > 0.0 else 0
         size += n_r
@@ -333,7 +335,8 @@ class IdentificationResult:
     singular_values : ndarray
         Of the whitened Jacobian in the fitted coordinates.
     residual_rms, noise : dict[str, float]
-        Per output, V: the fit's residual RMS and the noise level used for whitening.
+        Per output, in its unit (V; counts for an encoder): the fit's residual RMS and the
+        noise level used for whitening.
     outputs : tuple of str
     settings : dict
         Model and estimator settings (n_modes, damping, static_correction, delay, Ts, ...).
@@ -419,7 +422,11 @@ def fem_free_modes(rig: RigSpec, n_elements: int | None = None) -> tuple[np.ndar
 def default_parameters(rig: RigSpec, outputs: Sequence[str]) -> list[str]:
     """The parameters fitted by default: :data:`PARAMETERS` the rig has (a film's d31
     only with that film; friction only when the data sheet gives a positive one, since it
-    is fitted in log scale) and an offset per output."""
+    is fitted in log scale) and an offset per output, except an encoder in counts: an
+    incremental count is zero where the record starts, at rest, as the model's hub angle
+    (``offset.<encoder>`` may still be asked for). A bridge's imbalance, an
+    accelerometer's bias, a position sensor's mounting and a film's input offset are
+    physical offsets, fitted."""
     names = []
     for name in PARAMETERS:
         if name == "actuator.d31" and not rig.has_actuator:
@@ -429,7 +436,8 @@ def default_parameters(rig: RigSpec, outputs: Sequence[str]) -> list[str]:
         if name == "hub.friction" and rig.hub.friction <= 0.0:
             continue
         names.append(name)
-    return [*names, *(f"offset.{o}" for o in outputs)]
+    counted = {x.name for x in rig.sensors if x.kind == "encoder"}
+    return [*names, *(f"offset.{o}" for o in outputs if o not in counted)]
 
 
 def identify(
@@ -441,7 +449,7 @@ def identify(
     delay: float | None = None,
     n_modes: int = 4,
     damping: str = "stiffness",
-    static_correction: bool = True,
+    static_correction: bool | None = None,
     max_rounds: int = 4,
 ) -> IdentificationResult:
     """Fit the rig's uncertain parameters to a measurement (module docstring).
@@ -450,9 +458,14 @@ def identify(
     ----------
     data : Measurement
         The record (:func:`~studies.measurement.read_measurement`): the commands of the
-        rig's inputs and the outputs it has, V.
+        rig's inputs (V) and the outputs it has (V; a sensor of ``rig.sensors`` in its own
+        unit, counts for an encoder), each predicted by the model and whitened by its own
+        noise level. The sensors' own gains (a bridge's gain and gauge factor, an
+        accelerometer's sensitivity, an array film's d31) are the rig file's, not fitted.
     rig : RigSpec
-        The data sheet: the starting point, and every parameter not fitted. A rig with a
+        The data sheet: the starting point, and every parameter not fitted; its
+        ``[[sensors]]`` are outputs of the fit, its ``[[actuators]]`` are refused (named).
+        A rig with a
         ``[motor]`` is fitted, and written, as its first-order equivalent
         (:meth:`~fem_plant.rig.RigSpec.first_order`: ``hub.torque_constant`` the derived
         k_u, ``hub.friction`` with the back-EMF damping, ``hub.inertia`` with the rotor).
@@ -463,8 +476,11 @@ def identify(
         Parameters to leave at the data sheet's value (removed from ``parameters``).
     delay : float, optional
         The loop's delay, s; default the file's ``delay`` note, else 0.
-    n_modes, damping, static_correction
+    n_modes, damping
         The model (:class:`GreyBoxModel`).
+    static_correction : bool, optional
+        The truncated modes' static part (S1); default None: on, except on a rig with
+        ``[[sensors]]``, where the model does not have it (True there is an InputError).
     max_rounds : int, default 4
         Noise re-estimation rounds of the final fit.
 
@@ -475,7 +491,8 @@ def identify(
     Raises
     ------
     InputError
-        An unknown parameter, a parameter the rig does not have, a bad delay: before any
+        An unknown parameter, a parameter the rig does not have, a bad delay, array
+        actuators, the static correction asked for on a rig with sensor arrays: before any
         fit.
     IdentificationError
         The fit did not converge, or some parameters are not determined by the data (named,
@@ -487,12 +504,21 @@ def identify(
     # with the rotor are what the data determine and what the designs read; the motor's
     # own data (R, k_t, the gear) cannot be told apart from them by these tests.
     rig = rig.first_order()
-    arrays = [x.name for x in (*rig.sensors, *rig.actuators)]
-    if arrays:  # the grey-box model reads the paper's channels (issue 20's arrays: not yet)
+    if rig.actuators:  # the model's inputs are the paper's two (issue 20's arrays: not yet)
         raise InputError(
-            f"rig: identify fits the paper's channels (v_m, v_p, v_theta, v_oc); this rig's "
-            f"array sensors and actuators {arrays} are not in its model yet: give the data "
-            "sheet without its [[sensors]] and [[actuators]] (their columns are then ignored)"
+            f"rig.actuators: identify drives the paper's inputs (v_m, v_p) only; this rig's "
+            f"array actuators {[a.name for a in rig.actuators]} are not in its model yet: "
+            "give the data sheet without its [[actuators]] and record the tests with them at "
+            "0 V (their columns are then ignored)"
+        )
+    if static_correction is None:
+        static_correction = not rig.sensors
+    elif static_correction and rig.sensors:
+        raise InputError(
+            f"static_correction: not available on a rig with sensor arrays (rig.sensors "
+            f"{[x.name for x in rig.sensors]}): the truncated modes' static part is derived "
+            "for the paper's films only; leave it at its default (None: off with arrays) or "
+            "pass False"
         )
     inputs, outputs = rig_signals(rig)
     missing = [n for n in (*inputs, *outputs) if n not in data.signals]
@@ -512,7 +538,7 @@ def identify(
         if name.startswith("offset."):
             if name[7:] not in outputs:
                 raise InputError(f"parameters: {name!r}: the rig's outputs are {list(outputs)}")
-            params.append(_offset(name[7:]))
+            params.append(_offset(name[7:], rig.output_units.get(name[7:], "V")))
             continue
         if name not in PARAMETERS:
             raise InputError(
@@ -813,12 +839,17 @@ class _Fit:
         e = self.predict(x) - self.y
         rms = np.sqrt(np.mean(e[mask] ** 2, axis=0))
         floor = noise_floor(self.y)
+        units = self.rig.output_units
+        for j, name in enumerate(self.outputs):  # a count's own noise: 1 / sqrt(12) counts
+            if units.get(name) == "counts":
+                floor[j] = max(floor[j], 1.0 / math.sqrt(12.0))
         for j, name in enumerate(self.outputs):
             if rms[j] > UNEXPLAINED * floor[j]:
+                unit = units.get(name, "V")
                 note = (
-                    f"{name}: the fit leaves {rms[j]:.3g} V RMS unexplained, "
+                    f"{name}: the fit leaves {rms[j]:.3g} {unit} RMS unexplained, "
                     f"{rms[j] / floor[j]:.0f} times the data's own noise level "
-                    f"({floor[j]:.3g} V, from its third differences): a model error (dry "
+                    f"({floor[j]:.3g} {unit}, from its third differences): a model error (dry "
                     "friction, another damping, a missing mode or sensor, wrong signs or "
                     "units); the intervals assume white residuals and are too narrow"
                 )

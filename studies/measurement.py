@@ -49,6 +49,7 @@ __all__ = [
     "note_number",
     "read_measurement",
     "rig_signals",
+    "rig_units",
     "write_measurement",
 ]
 
@@ -182,6 +183,27 @@ def rig_signals(rig: RigSpec) -> tuple[tuple[str, ...], tuple[str, ...]]:
     )
 
 
+def rig_units(rig: RigSpec) -> dict[str, str]:
+    """The unit each of the rig's signals (:func:`rig_signals`) is recorded in.
+
+    The inputs and the paper's outputs in V (:data:`EXPECTED_UNITS`); a sensor of the
+    rig's ``[[sensors]]`` in its own unit (``RigSpec.output_units``: V for a strain
+    gauge's bridge, an accelerometer, a tip position sensor and a film, ``counts`` for an
+    encoder in counts; docs/rigs.md).
+
+    Returns
+    -------
+    dict[str, str]
+        Signal name -> unit, for every name of :func:`rig_signals`.
+    """
+    inputs, outputs = rig_signals(rig)
+    own = rig.output_units
+    return {
+        **{n: EXPECTED_UNITS.get(n, "V") for n in inputs},
+        **{n: EXPECTED_UNITS.get(n, own.get(n, "V")) for n in outputs},
+    }
+
+
 def write_measurement(path: str | Path, data: Measurement) -> Path:
     """Write ``data`` as a measurement file (module docstring); returns the path.
 
@@ -210,6 +232,7 @@ def read_measurement(
     inputs: Sequence[str] = INPUT_NAMES,
     outputs: Sequence[str] = OUTPUT_NAMES,
     *,
+    units: Mapping[str, str] | None = None,
     require_excitation: bool = True,
 ) -> Measurement:
     """Read and check a measurement file (module docstring).
@@ -220,7 +243,11 @@ def read_measurement(
         The CSV file.
     inputs, outputs : sequence of str
         The signals the rig has (:func:`rig_signals`), which the file must hold, in the
-        units of :data:`EXPECTED_UNITS` (V). Other columns are kept unchecked.
+        units of ``units``. Other columns are kept unchecked.
+    units : mapping of str to str, optional
+        The unit each signal must be in (:func:`rig_units`: ``counts`` for an encoder in
+        counts); a signal not in it must be in its unit of :data:`EXPECTED_UNITS`, if it
+        has one there.
     require_excitation : bool, default True
         Refuse an input that is constant over the whole record: it excites nothing, so
         what it drives (the motor's torque constant, a film's coefficient) cannot be
@@ -277,9 +304,10 @@ def read_measurement(
             f"{where}: missing column(s) {missing}: the rig has the signals {needed} "
             f"(the file has {header[1:]})"
         )
+    units_of = {**EXPECTED_UNITS, **({} if units is None else dict(units)), "time": "s"}
     units = _units(where, notes, header)
     for name in ("time", *needed):
-        expected = EXPECTED_UNITS.get(name)
+        expected = units_of.get(name)
         if expected is not None and units[name] != expected:
             raise MeasurementError(
                 f"{where}: column {name!r} is in {units[name]!r}; expected {expected!r} "
