@@ -1,8 +1,9 @@
 """How well ``identify`` recovers a rig off its data sheet: issue 23's targets, over noise draws.
 
 Run ``python benchmarks/bench_identification.py`` (about a minute; ``--draws N``,
-``--no-static-correction``, ``--coulomb``). It prints its figures and PASS/FAIL against the
-issue's targets; it is not a test (tests/test_identification.py checks a few seeds).
+``--no-static-correction``, ``--coulomb``, ``--sensors gauge,accelerometer``). It prints
+its figures and PASS/FAIL against the issue's targets; it is not a test
+(tests/test_identification.py and tests/test_identification_arrays.py check a few seeds).
 
 The truth: the paper's rig with the imperfections on (amplifier dynamics
 ``TYPICAL_AMPLIFIER_DYNAMICS``, I3; the sensor read through 1 Mohm, I7; a 2 ms loop delay,
@@ -15,7 +16,11 @@ pulse, 5 s actuator step), one seed per draw. The fit: ``identify`` with its def
 Figures per draw: the FEM's first two free-hub frequencies and its first free-hub damping
 ratio on the identified rig against the truth's (both from the FEM's linearization), the
 hub's inertia and friction against the truth's, and whether each parameter's 95 % interval
-holds the truth. Targets: frequencies within 0.5 %, damping within 10 %, inertia and
+holds the truth. ``--sensors`` puts the same truth and data sheet on a rig without films
+(no actuator, no ``v_oc``: the motor pulse alone) that reads its beam by ``[[sensors]]``
+instead, some of ``gauge`` (a root strain gauge, the docs/rigs.md example's bridge),
+``accelerometer`` (at the tip, 1 V per m/s^2), each beside a 4096-count hub encoder
+(:data:`ARRAY_SENSORS`). Targets: frequencies within 0.5 %, damping within 10 %, inertia and
 friction within 2 % (every draw), each interval holding the truth in >= 18 of 20 draws.
 """
 
@@ -27,17 +32,41 @@ import warnings
 
 import numpy as np
 
-from fem_plant.rig import TYPICAL_AMPLIFIER_DYNAMICS, TYPICAL_HUB_FRICTION, RigSpec
+from fem_plant.rig import (
+    TYPICAL_AMPLIFIER_DYNAMICS,
+    TYPICAL_HUB_FRICTION,
+    AccelerometerSpec,
+    EncoderSpec,
+    RigSpec,
+    SensorSpec,
+    StrainGaugeSpec,
+)
 from studies.experiment import ExperimentSpec, run_experiment
 from studies.identification import fem_free_modes, identify, rig_value
 
+#: The film-less rig's sensors of ``--sensors`` (docs/rigs.md's root gauge; a tip
+#: accelerometer of 1 V per m/s^2); a 4096-count encoder is always beside them.
+ARRAY_SENSORS: dict[str, SensorSpec] = {
+    "gauge": StrainGaugeSpec(
+        name="strain_root", position=0.005, gauge_length=0.006, bridge_gain=250.0
+    ),
+    "accelerometer": AccelerometerSpec(name="a_tip"),
+}
+ENCODER = EncoderSpec(name="theta_counts", counts_per_rev=4096)
 
-def rigs(coulomb: bool, slew: bool = True) -> tuple[RigSpec, RigSpec]:
-    """(data sheet, truth)."""
+
+def rigs(
+    coulomb: bool, slew: bool = True, sensors: tuple[str, ...] = ()
+) -> tuple[RigSpec, RigSpec]:
+    """(data sheet, truth); with ``sensors`` (keys of :data:`ARRAY_SENSORS`) without films,
+    read by those sensors and the encoder."""
     amplifier = dict(TYPICAL_AMPLIFIER_DYNAMICS)
     if not slew:
         amplifier.update(motor_slew_rate=float("inf"), piezo_slew_rate=float("inf"))
     sheet = RigSpec.paper().replace(amplifier=amplifier, sensor={"input_resistance": 1e6})
+    if sensors:
+        arrays = [*(ARRAY_SENSORS[k] for k in sensors), ENCODER]
+        sheet = sheet.replace(actuator=None, sensor=None, sensors=arrays)
     hub = {"inertia": 0.14 * 1.4, **(TYPICAL_HUB_FRICTION if coulomb else {})}
     truth = sheet.replace(beam={"youngs_modulus": 0.8 * 6.9e10}, damping_ratio=0.03, hub=hub)
     return sheet, truth
@@ -54,10 +83,17 @@ def main() -> int:
     )
     parser.add_argument("--n-modes", type=int, default=None, help="the model's modes")
     parser.add_argument(
+        "--sensors", default="", help="a film-less rig read by some of gauge,accelerometer"
+    )
+    parser.add_argument(
         "--tests", default="motor,actuator", help="the experiment's tests (motor,actuator)"
     )
     args = parser.parse_args()
-    sheet, truth = rigs(args.coulomb, slew=not args.no_slew)
+    sensors = tuple(k for k in args.sensors.split(",") if k)
+    unknown = [k for k in sensors if k not in ARRAY_SENSORS]
+    if unknown:
+        parser.error(f"--sensors: unknown {unknown}; expected some of {list(ARRAY_SENSORS)}")
+    sheet, truth = rigs(args.coulomb, slew=not args.no_slew, sensors=sensors)
     w_true, z_true = fem_free_modes(truth)
     print(
         f"truth: free-hub {w_true[0]:.4f}, {w_true[1]:.4f} rad/s, zeta_1 {z_true[0]:.5f}; "
@@ -67,14 +103,15 @@ def main() -> int:
     inside: dict[str, int] = {}
     wall = 0.0
     for seed in range(args.draws):
-        tests = tuple(args.tests.split(","))
+        tests = tuple(t for t in args.tests.split(",") if t != "actuator" or sheet.has_actuator)
         data = run_experiment(truth, ExperimentSpec(tests=tests, seed=seed, delay=args.delay))
         start = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             extra = {} if args.n_modes is None else {"n_modes": args.n_modes}
             fit = identify(
-                data, sheet, static_correction=not args.no_static_correction, **extra
+                data, sheet, static_correction=False if args.no_static_correction else None,
+                **extra,
             )
         wall += time.perf_counter() - start
         w, z = fem_free_modes(fit.rig)
@@ -94,7 +131,11 @@ def main() -> int:
         print(
             f"draw {seed:2d}: "
             + ", ".join(f"{k} {100 * v:+.3f} %" for k, v in row.items())
-            + f"; residual RMS {', '.join(f'{k} {v:.3g} V' for k, v in fit.residual_rms.items())}"
+            + "; residual RMS "
+            + ", ".join(
+                f"{k} {v:.3g} {sheet.output_units.get(k, 'V')}"
+                for k, v in fit.residual_rms.items()
+            )
         )
     n = len(rows)
     worst = {k: max(abs(r[k]) for r in rows) for k in rows[0]}

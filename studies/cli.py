@@ -269,7 +269,8 @@ def _identification_parsers(sub: Any) -> None:
     )
     identify.add_argument(
         "--no-static-correction", action="store_true",
-        help="the model without the truncated modes' static part (S1; off by itself on a rig with [[sensors]])",
+        help="the model without the truncated modes' static part (S1; always off on a "
+        "rig with [[sensors]])",
     )  # fmt: skip
     identify.add_argument("--quiet", action="store_true", help="no summary output")
 

@@ -201,14 +201,14 @@ def test_bad_requests_are_named_before_any_fit(paper_rig) -> None:
         identify(Measurement(data.time, {"v_m": data.time}), paper_rig)
 
 
-def test_a_rig_with_a_motor_is_fitted_as_its_first_order_hub_and_arrays_are_refused(
+def test_a_rig_with_a_motor_is_fitted_as_its_first_order_hub_and_array_actuators_refused(
     paper_rig,
 ) -> None:
     """A data sheet with a [motor] was a TypeError (hub.torque_constant is None there); it
     is identified as its first-order equivalent (M1), the values the designs read. A rig
-    with array sensors or actuators is refused by name (the grey-box model reads the
-    paper's channels)."""
-    from fem_plant.rig import QUANSER_SRV02_HIGH_GEAR, StrainGaugeSpec
+    with array actuators is refused by name (the grey-box model drives v_m and v_p only;
+    sensor arrays are fitted: tests/test_identification_arrays.py)."""
+    from fem_plant.rig import QUANSER_SRV02_HIGH_GEAR, FilmActuatorSpec
 
     srv02 = paper_rig.replace(motor=QUANSER_SRV02_HIGH_GEAR)
     folded = srv02.first_order()
@@ -217,12 +217,12 @@ def test_a_rig_with_a_motor_is_fitted_as_its_first_order_hub_and_arrays_are_refu
     result = identify(data, srv02, parameters=["hub.inertia", "hub.torque_constant"])
     assert result.rig.motor is None
     assert abs(result.rig.hub.inertia / truth.hub.inertia - 1) < 0.01
-    gauge = StrainGaugeSpec(
-        name="strain_root", position=0.005, gauge_length=0.006, bridge_gain=250.0
+    second = FilmActuatorSpec(
+        name="v_p2", film=paper_rig.actuator, voltage_min=-200.0, voltage_max=200.0
     )
-    with pytest.raises(InputError, match=r"^rig: identify fits the paper's channels .*"
-                       r"\['strain_root'\]"):
-        identify(data, paper_rig.replace(sensors=[gauge]))
+    with pytest.raises(InputError, match=r"^rig\.actuators: identify drives the paper's "
+                       r"inputs .*\['v_p2'\]"):
+        identify(data, paper_rig.replace(actuators=[second]))
 
 
 def test_cli_experiment_then_identify(tmp_path) -> None:
