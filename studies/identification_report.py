@@ -123,7 +123,7 @@ def _figures(result: IdentificationResult, data: Measurement, stem: Path) -> lis
                         ax.loglog(grid, np.abs(g), style, label=label)
                 ax.set_title(f"{test}: {u_name} -> {y_name}", fontsize=9)
                 ax.set_xlabel("omega, rad/s")
-                ax.set_ylabel("|H|, V/V")
+                ax.set_ylabel(f"|H|, {data.units.get(y_name, 'V')}/V")
                 ax.grid(True, which="both", alpha=0.3)
         axes[0][0].legend(fontsize=8)
         fig.tight_layout()
@@ -142,7 +142,7 @@ def _figures(result: IdentificationResult, data: Measurement, stem: Path) -> lis
         ax.plot(data.time, data.signals[name], color="0.6", lw=0.8, label="measured")
         ax.plot(data.time, y_fit[:, row] + off, lw=1.0, label="identified")
         ax.plot(data.time, y_sheet[:, row], "--", lw=0.8, label="data sheet")
-        ax.set_ylabel(f"{name}, V")
+        ax.set_ylabel(f"{name}, {data.units.get(name, 'V')}")
         ax.grid(True, alpha=0.3)
     np.atleast_1d(axes)[0].legend(fontsize=8)
     np.atleast_1d(axes)[-1].set_xlabel("time, s")
@@ -203,14 +203,14 @@ def _markdown(
         )
     lines += [
         "",
-        "| output | residual RMS, V | signal RMS, V | noise level used, V |",
-        "|---|---|---|---|",
+        "| output | unit | residual RMS | signal RMS | noise level used |",
+        "|---|---|---|---|---|",
     ]
     for name in result.outputs:
         signal = float(np.sqrt(np.mean(data.signals[name] ** 2)))
         lines.append(
-            f"| {name} | {result.residual_rms[name]:.4g} | {signal:.4g} | "
-            f"{result.noise[name]:.4g} |"
+            f"| {name} | {data.units.get(name, 'V')} | {result.residual_rms[name]:.4g} | "
+            f"{signal:.4g} | {result.noise[name]:.4g} |"
         )
     if result.warnings:
         lines += ["", "Warnings:", ""] + [f"* {w}" for w in result.warnings]
