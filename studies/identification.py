@@ -154,8 +154,10 @@ class GreyBoxModel:
     n_modes : int, default 4
     damping : {"stiffness", "modal"}, default "stiffness"
         The damping model (G7): ``"stiffness"`` is the FEM truth's.
-    static_correction : bool, default True
-        The truncated modes' static part (S1): exact static gains of ``v_oc``.
+    static_correction : bool, optional
+        The truncated modes' static part (S1): exact static gains of ``v_oc``. Default
+        None: on, except on a rig with ``[[sensors]]``, where the assumed-modes model
+        does not have it.
     lagged_feedthrough : bool, default True
         With stiffness-proportional damping, pass the static correction's feedthrough ``D``
         through the first-order lag ``1 / (1 + alpha s)``, ``alpha = 2 zeta_1 / omega_1``
@@ -182,11 +184,13 @@ class GreyBoxModel:
         delay: float = 0.0,
         n_modes: int = 4,
         damping: str = "stiffness",
-        static_correction: bool = True,
+        static_correction: bool | None = None,
         lagged_feedthrough: bool = True,
     ) -> None:
         from reduced_model import AssumedModesModel
 
+        if static_correction is None:
+            static_correction = not rig.sensors
         if not 0.0 <= delay <= Ts:
             raise InputError(f"delay: must be in [0, Ts = {Ts:g}] s, got {delay!r}")
         model = AssumedModesModel(

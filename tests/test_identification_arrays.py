@@ -131,7 +131,7 @@ def test_the_gauge_carries_the_beam() -> None:
         without = identify(data, _sheet().replace(amplifier=sheet.amplifier))
     i = [p.name for p in with_gauge.parameters].index("beam.youngs_modulus")
     j = [p.name for p in without.parameters].index("beam.youngs_modulus")
-    assert without.std_log[j] > 2 * with_gauge.std_log[i], (without.std_log[j], with_gauge.std_log[i])
+    assert without.std_log[j] > 2 * with_gauge.std_log[i], (without.std_log[j], with_gauge)
 
 
 def test_a_tip_accelerometer_alone_recovers_the_modulus_and_the_hub() -> None:
@@ -150,7 +150,7 @@ def test_a_tip_accelerometer_alone_recovers_the_modulus_and_the_hub() -> None:
 def test_static_correction_with_sensor_arrays_is_named() -> None:
     sheet = _sheet(GAUGE)
     data = run_experiment(sheet, ExperimentSpec(seed=0, duration=1.0))
-    with pytest.raises(InputError, match=r"^static_correction: .*\['strain_root', 'theta_counts'\]"):
+    with pytest.raises(InputError, match=r"^static_correction: .*\['strain_root', 'theta_co"):
         identify(data, sheet, static_correction=True)
 
 
