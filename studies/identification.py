@@ -5,7 +5,9 @@ measurement file (:mod:`studies.measurement`) and the data-sheet rig, estimate t
 parameters a user does not know well (:data:`PARAMETERS`: the beam's modulus, the damping
 ratio, the hub's inertia and friction, the motor's torque constant, each film's d31, the
 outputs' offsets), the rest fixed from the rig file, and write the identified rig and a
-report beside it (docs/identification.md).
+report beside it (docs/identification.md). The outputs are those the rig has: ``v_theta``,
+``v_oc`` and the sensors of its ``[[sensors]]`` (each in its unit, their gains from the rig
+file); a rig with ``[[actuators]]`` is refused by name.
 
 The model (:class:`GreyBoxModel`): the assumed-modes model (docs/reduced_model.md) of the
 rig with the candidate parameters, with the loop's known imperfections in it: the
