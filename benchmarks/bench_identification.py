@@ -20,7 +20,8 @@ holds the truth. ``--sensors`` puts the same truth and data sheet on a rig witho
 (no actuator, no ``v_oc``: the motor pulse alone) that reads its beam by ``[[sensors]]``
 instead, some of ``gauge`` (a root strain gauge, the docs/rigs.md example's bridge),
 ``accelerometer`` (at the tip, 1 V per m/s^2), each beside a 4096-count hub encoder
-(:data:`ARRAY_SENSORS`). Targets: frequencies within 0.5 %, damping within 10 %, inertia and
+(:data:`ARRAY_SENSORS`); with ``--films`` the paper's films stay (the actuator's step
+too), the sensors beside them. Targets: frequencies within 0.5 %, damping within 10 %, inertia and
 friction within 2 % (every draw), each interval holding the truth in >= 18 of 20 draws.
 """
 
@@ -56,17 +57,19 @@ ENCODER = EncoderSpec(name="theta_counts", counts_per_rev=4096)
 
 
 def rigs(
-    coulomb: bool, slew: bool = True, sensors: tuple[str, ...] = ()
+    coulomb: bool, slew: bool = True, sensors: tuple[str, ...] = (), films: bool = False
 ) -> tuple[RigSpec, RigSpec]:
-    """(data sheet, truth); with ``sensors`` (keys of :data:`ARRAY_SENSORS`) without films,
-    read by those sensors and the encoder."""
+    """(data sheet, truth); with ``sensors`` (keys of :data:`ARRAY_SENSORS`) read by those
+    sensors and the encoder too, without the films unless ``films``."""
     amplifier = dict(TYPICAL_AMPLIFIER_DYNAMICS)
     if not slew:
         amplifier.update(motor_slew_rate=float("inf"), piezo_slew_rate=float("inf"))
     sheet = RigSpec.paper().replace(amplifier=amplifier, sensor={"input_resistance": 1e6})
     if sensors:
         arrays = [*(ARRAY_SENSORS[k] for k in sensors), ENCODER]
-        sheet = sheet.replace(actuator=None, sensor=None, sensors=arrays)
+        sheet = sheet.replace(sensors=arrays)
+        if not films:
+            sheet = sheet.replace(actuator=None, sensor=None)
     hub = {"inertia": 0.14 * 1.4, **(TYPICAL_HUB_FRICTION if coulomb else {})}
     truth = sheet.replace(beam={"youngs_modulus": 0.8 * 6.9e10}, damping_ratio=0.03, hub=hub)
     return sheet, truth
@@ -85,6 +88,7 @@ def main() -> int:
     parser.add_argument(
         "--sensors", default="", help="a film-less rig read by some of gauge,accelerometer"
     )
+    parser.add_argument("--films", action="store_true", help="keep the films with --sensors")
     parser.add_argument(
         "--tests", default="motor,actuator", help="the experiment's tests (motor,actuator)"
     )
@@ -93,7 +97,7 @@ def main() -> int:
     unknown = [k for k in sensors if k not in ARRAY_SENSORS]
     if unknown:
         parser.error(f"--sensors: unknown {unknown}; expected some of {list(ARRAY_SENSORS)}")
-    sheet, truth = rigs(args.coulomb, slew=not args.no_slew, sensors=sensors)
+    sheet, truth = rigs(args.coulomb, slew=not args.no_slew, sensors=sensors, films=args.films)
     w_true, z_true = fem_free_modes(truth)
     print(
         f"truth: free-hub {w_true[0]:.4f}, {w_true[1]:.4f} rad/s, zeta_1 {z_true[0]:.5f}; "
@@ -110,8 +114,7 @@ def main() -> int:
             warnings.simplefilter("ignore")
             extra = {} if args.n_modes is None else {"n_modes": args.n_modes}
             fit = identify(
-                data, sheet, static_correction=False if args.no_static_correction else None,
-                **extra,
+                data, sheet, static_correction=not args.no_static_correction, **extra
             )
         wall += time.perf_counter() - start
         w, z = fem_free_modes(fit.rig)

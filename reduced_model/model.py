@@ -166,12 +166,12 @@ class AssumedModesModel:
             raise InputTypeError(
                 f"static_correction must be True or False, got {static_correction!r}"
             )
-        if static_correction and (rig.sensors or rig.actuators):
+        if static_correction and rig.actuators:
             raise InputError(
-                "static_correction: not available on a rig with sensor or actuator arrays "
-                f"(rig.sensors {[x.name for x in rig.sensors]}, rig.actuators "
-                f"{[a.name for a in rig.actuators]}): the residual flexibility is derived "
-                "for the paper's films only (issue 20); use static_correction = False"
+                "static_correction: not available on a rig with actuator arrays "
+                f"(rig.actuators {[a.name for a in rig.actuators]}): the residual "
+                "flexibility is derived for the paper's actuator film's load only (issue "
+                "20); use static_correction = False"
             )
         self.rig = rig
         # M1: a voltage-driven motor with inductance adds its armature current as the last
@@ -394,19 +394,27 @@ class AssumedModesModel:
         return f
 
     # ------------------------------------------------------------------ static correction
-    def _modal_static(self, outputs: Sequence[str], load: str) -> np.ndarray:
-        """The N kept modes' static outputs per unit load (hub frame held), shape (n,)."""
+    def _modal_deflection(self, load: str) -> np.ndarray:
+        """The N kept modes' static coordinates q per unit load (hub frame held), (N,)."""
         g = {
             "v_p": self.F[1:, 1],
             "hub_acceleration": -self.M[1:, 0],
             "tip_force": self.modes.tip(),
         }[load]
         if self._layers is None:
-            q = g / np.diag(self.K)[1:]  # K_qq diagonal: the clamped-free modes are K-orthogonal
-        else:
-            q = np.linalg.solve(self.K[1:, 1:], g)  # layered films: a Ritz basis (I6)
+            return g / np.diag(self.K)[1:]  # K_qq diagonal: the modes are K-orthogonal
+        return np.linalg.solve(self.K[1:, 1:], g)  # layered films: a Ritz basis (I6)
+
+    def _modal_static(self, outputs: Sequence[str], load: str) -> np.ndarray:
+        """The N kept modes' static outputs per unit load (hub frame held), shape (n,):
+        names of :data:`~reduced_model.statics.STATIC_OUTPUTS` or of a sensor of
+        ``rig.sensors`` that reads the beam's bending (:meth:`_bending_row`)."""
+        q = self._modal_deflection(load)
         rows = {"tip_deflection": self.modes.tip(), "v_oc": self.sensor_coefficients}
-        y = np.array([rows[name] @ q for name in outputs])
+        sensors = self._sensor_map_by_name()
+        y = np.array(
+            [(rows[n] if n in rows else self._bending_row(sensors[n])) @ q for n in outputs]
+        )
         if load == "v_p" and self._coupling.sensor_feedthrough != 0.0:
             # The sensor's reading of the actuator's extension (I6) is the model's own.
             y = y + np.array([self._feedthrough(name)[1] for name in outputs])
@@ -460,6 +468,17 @@ class AssumedModesModel:
         """
         exact = CantileverStatics(self.rig, coupling=self.coupling)
         out = {}
+        # a sensor of the arrays that reads the bending (a gauge, a tip position sensor, a
+        # film) has the same truncation error as tip_deflection and v_oc (issue 20)
+        for sensor, smap in zip(self.rig.sensors, self.rig.sensor_maps(), strict=True):
+            if smap.tip_deflection != 0.0 or smap.slopes:
+                out[sensor.name] = np.array(
+                    [
+                        exact.sensor_response(smap, load)
+                        - self._modal_static((sensor.name,), load)[0]
+                        for load in STATIC_LOADS
+                    ]
+                )
         for name in STATIC_OUTPUTS:
             out[name] = np.array(
                 [
@@ -548,6 +567,16 @@ class AssumedModesModel:
     def _sensor_map_by_name(self) -> dict[str, Any]:
         return dict(zip((x.name for x in self.rig.sensors), self.rig.sensor_maps(), strict=True))
 
+    def _bending_row(self, smap: Any) -> np.ndarray:
+        """The row on the flexible coordinates q (N,) of a sensor map's bending terms: its
+        ``tip_deflection`` on ``phi_i(L)``, each slope difference on ``phi_i'(end) -
+        phi_i'(start)`` (G4's form); not its hub angle or tip acceleration."""
+        row = smap.tip_deflection * self.modes.tip()
+        for seg in smap.slopes:
+            slopes = self.modes.shapes(self._local(np.array([seg.start, seg.end])), derivative=1)
+            row = row + seg.coefficient * (slopes[1] - slopes[0])
+        return np.asarray(row, dtype=float)
+
     def _sensor_rows(self, smap: Any) -> tuple[np.ndarray, np.ndarray]:
         """C row (n_states,) and D row (n_u,) of one sensor of the rig's arrays (issue 20).
 
@@ -563,10 +592,7 @@ class AssumedModesModel:
         d = np.zeros(len(self.rig.input_names))
         tip = self.modes.tip()
         row[0] += smap.hub_angle
-        row[1:n1] += smap.tip_deflection * tip
-        for seg in smap.slopes:
-            slopes = self.modes.shapes(self._local(np.array([seg.start, seg.end])), derivative=1)
-            row[1:n1] += seg.coefficient * (slopes[1] - slopes[0])
+        row[1:n1] += self._bending_row(smap)
         if smap.tip_acceleration != 0.0:
             arm = self.rig.hub.radius + self.rig.beam.length
             acc = smap.tip_acceleration * np.concatenate([[arm], tip])
@@ -574,6 +600,16 @@ class AssumedModesModel:
             row += acc @ a[n1 : 2 * n1]
             d += acc @ b[n1 : 2 * n1]
         return row, d
+
+    @property
+    def static_outputs(self) -> tuple[str, ...]:
+        """The outputs with a static response (:meth:`static_response`), which the static
+        correction completes: ``tip_deflection``, ``v_oc`` and each sensor of
+        ``rig.sensors`` that reads the bending (a strain gauge, a tip position sensor, a
+        film); not the hub angle, the velocities or an accelerometer."""
+        sensors = self._sensor_map_by_name()
+        bending = (n for n, m in sensors.items() if m.tip_deflection != 0.0 or m.slopes)
+        return (*STATIC_OUTPUTS, *bending)
 
     @property
     def has_feedthrough(self) -> bool:
@@ -597,7 +633,9 @@ class AssumedModesModel:
         Parameters
         ----------
         outputs : sequence of str
-            Names from :data:`~reduced_model.statics.STATIC_OUTPUTS`.
+            Names from :data:`~reduced_model.statics.STATIC_OUTPUTS`, or of a sensor of
+            ``rig.sensors`` that reads the bending (a strain gauge, a tip position sensor
+            without its hub-angle part, a film; docs/rigs.md).
         load : {"v_p", "hub_acceleration", "tip_force"}
             Per V, per rad/s^2 of hub acceleration (the quasi-static response of the
             flexible coordinates relative to the accelerating hub frame: the free hub's
@@ -608,10 +646,10 @@ class AssumedModesModel:
         if load not in STATIC_LOADS:
             raise InputError(f"load must be one of {list(STATIC_LOADS)}, got {load!r}")
         for name in outputs:
-            if name not in STATIC_OUTPUTS:
+            if name not in self.static_outputs:
                 raise InputError(
                     f"outputs: {name!r} has no static response; expected names from "
-                    f"{list(STATIC_OUTPUTS)}"
+                    f"{list(self.static_outputs)}"
                 )
         y = self._modal_static(outputs, load)
         if self._residual is not None:

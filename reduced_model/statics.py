@@ -42,7 +42,7 @@ import numpy as np
 from numpy.polynomial import Polynomial
 
 from fem_plant.errors import InputError, InputTypeError
-from fem_plant.rig import RigSpec
+from fem_plant.rig import RigSpec, SensorMap
 
 __all__ = ["STATIC_LOADS", "STATIC_OUTPUTS", "CantileverStatics"]
 
@@ -209,6 +209,28 @@ class CantileverStatics:
                     f"{list(STATIC_OUTPUTS)}"
                 )
         return np.array(out, dtype=float)
+
+    def slope_difference(self, start: float, end: float, load: str = "v_p") -> float:
+        """``w'(end) - w'(start)`` per unit load, rad: the curvature's integral over the
+        span, positions ``start <= end`` in m from the hub axis (as a film's or a gauge's
+        ends, :class:`~fem_plant.rig.CouplingSegment`)."""
+        r = self.rig.hub.radius
+        lo, hi = start - r, end - r
+        return sum(
+            (_integral(k, max(a, lo), min(b, hi)) for a, b, k in self._curvature(load)
+             if min(b, hi) > max(a, lo)),
+            0.0,
+        )  # fmt: skip
+
+    def sensor_response(self, smap: SensorMap, load: str = "v_p") -> float:
+        """The static reading of a sensor of ``rig.sensors`` per unit load (hub frame held),
+        in the sensor's unit: its map's ``tip_deflection`` times ``w(L)`` and each slope
+        difference's coefficient times :meth:`slope_difference` (docs/rigs.md, "What each
+        sensor reads"); its hub angle and tip acceleration read nothing at rest."""
+        value = smap.tip_deflection * self.response(("tip_deflection",), load)[0]
+        for seg in smap.slopes:
+            value += seg.coefficient * self.slope_difference(seg.start, seg.end, load)
+        return float(value)
 
     def point_force_influence(
         self, outputs: Sequence[str], s: np.ndarray | float

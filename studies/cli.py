@@ -269,8 +269,7 @@ def _identification_parsers(sub: Any) -> None:
     )
     identify.add_argument(
         "--no-static-correction", action="store_true",
-        help="the model without the truncated modes' static part (S1; always off on a "
-        "rig with [[sensors]])",
+        help="the model without the truncated modes' static part (S1)",
     )  # fmt: skip
     identify.add_argument("--quiet", action="store_true", help="no summary output")
 
@@ -347,7 +346,7 @@ def _identify(args: argparse.Namespace) -> int:
                 delay=args.delay,
                 n_modes=args.modes,
                 damping=args.damping,
-                static_correction=False if args.no_static_correction else None,
+                static_correction=not args.no_static_correction,
             )
     except InputError as err:
         if str(err).startswith("fixed:"):

@@ -156,10 +156,10 @@ class GreyBoxModel:
     n_modes : int, default 4
     damping : {"stiffness", "modal"}, default "stiffness"
         The damping model (G7): ``"stiffness"`` is the FEM truth's.
-    static_correction : bool, optional
-        The truncated modes' static part (S1): exact static gains of ``v_oc``. Default
-        None: on, except on a rig with ``[[sensors]]``, where the assumed-modes model
-        does not have it.
+    static_correction : bool, default True
+        The truncated modes' static part (S1): exact static gains of ``v_oc`` and of the
+        sensors of ``rig.sensors`` that read the bending (a gauge, a tip position sensor, a
+        film).
     lagged_feedthrough : bool, default True
         With stiffness-proportional damping, pass the static correction's feedthrough ``D``
         through the first-order lag ``1 / (1 + alpha s)``, ``alpha = 2 zeta_1 / omega_1``
@@ -186,13 +186,11 @@ class GreyBoxModel:
         delay: float = 0.0,
         n_modes: int = 4,
         damping: str = "stiffness",
-        static_correction: bool | None = None,
+        static_correction: bool = True,
         lagged_feedthrough: bool = True,
     ) -> None:
         from reduced_model import AssumedModesModel
 
-        if static_correction is None:
-            static_correction = not rig.sensors
         if not 0.0 <= delay <= Ts:
             raise InputError(f"delay: must be in [0, Ts = {Ts:g}] s, got {delay!r}")
         model = AssumedModesModel(
@@ -217,9 +215,11 @@ class GreyBoxModel:
         size = n + n_l + n_z
         # G7: the truncated modes' Kelvin-Voigt lag on the feedthrough (Notes)
         alpha = 0.0
-        # only the correction's feedthrough: an accelerometer's D (the kept modes'
-        # accelerations, issue 20) is instantaneous
-        if lagged_feedthrough and static_correction and damping == "stiffness" and np.any(d):
+        # only the correction's feedthrough (the rows of the outputs it completes): an
+        # accelerometer's D, the kept modes' accelerations (issue 20), is instantaneous
+        corrected = [static_correction and name in model.static_outputs for name in outputs]
+        d_lag = np.where(np.array(corrected, dtype=bool)[:, None], d, 0.0)
+        if lagged_feedthrough and damping == "stiffness" and np.any(d_lag):
             alpha = 2.0 * rig.damping_ratio / model.natural_frequencies("clamped")[0]
         n_r = n_u if alpha > 0.0 else 0
         size += n_r
@@ -241,8 +241,8 @@ class GreyBoxModel:
             a_aug[r0 : r0 + n_r, r0 : r0 + n_r] = -np.eye(n_r) / alpha
             a_aug[r0 : r0 + n_r, n : n + n_l] = q_mat / alpha
             b_aug[r0 : r0 + n_r] = p_mat / alpha
-            c_aug[:, r0 : r0 + n_r] = d
-            d = np.zeros_like(d)
+            c_aug[:, r0 : r0 + n_r] = d_lag
+            d = d - d_lag
         c_aug[:, n : n + n_l] = d @ q_mat
         d_aug = d @ p_mat
         if n_z:  # I7: m = v_oc - z, z' = (v_oc - z) / (R C_c)
@@ -455,7 +455,7 @@ def identify(
     delay: float | None = None,
     n_modes: int = 4,
     damping: str = "stiffness",
-    static_correction: bool | None = None,
+    static_correction: bool = True,
     max_rounds: int = 4,
 ) -> IdentificationResult:
     """Fit the rig's uncertain parameters to a measurement (module docstring).
@@ -482,11 +482,8 @@ def identify(
         Parameters to leave at the data sheet's value (removed from ``parameters``).
     delay : float, optional
         The loop's delay, s; default the file's ``delay`` note, else 0.
-    n_modes, damping
+    n_modes, damping, static_correction
         The model (:class:`GreyBoxModel`).
-    static_correction : bool, optional
-        The truncated modes' static part (S1); default None: on, except on a rig with
-        ``[[sensors]]``, where the model does not have it (True there is an InputError).
     max_rounds : int, default 4
         Noise re-estimation rounds of the final fit.
 
@@ -498,8 +495,7 @@ def identify(
     ------
     InputError
         An unknown parameter, a parameter the rig does not have, a bad delay, array
-        actuators, the static correction asked for on a rig with sensor arrays: before any
-        fit.
+        actuators: before any fit.
     IdentificationError
         The fit did not converge, or some parameters are not determined by the data (named,
         with what would determine them).
@@ -516,15 +512,6 @@ def identify(
             f"array actuators {[a.name for a in rig.actuators]} are not in its model yet: "
             "give the data sheet without its [[actuators]] and record the tests with them at "
             "0 V (their columns are then ignored)"
-        )
-    if static_correction is None:
-        static_correction = not rig.sensors
-    elif static_correction and rig.sensors:
-        raise InputError(
-            f"static_correction: not available on a rig with sensor arrays (rig.sensors "
-            f"{[x.name for x in rig.sensors]}): the truncated modes' static part is derived "
-            "for the paper's films only; leave it at its default (None: off with arrays) or "
-            "pass False"
         )
     inputs, outputs = rig_signals(rig)
     missing = [n for n in (*inputs, *outputs) if n not in data.signals]

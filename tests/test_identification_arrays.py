@@ -91,7 +91,7 @@ def test_a_film_less_rig_with_a_root_gauge_recovers_the_modulus_and_the_hub(
 ) -> None:
     # Reference: the FEM truth the data came from (E -20 %, zeta 3x, J_h +40 %, the
     # typical motor amplifier, a 2 ms delay, 16-bit ADCs, the default noise), fitted with
-    # the default model, which has no static correction on a rig with arrays. Tolerances:
+    # the default model (the static correction on, the gauge's included). Tolerances:
     # issue 23's targets (0.5 % on the first two free-hub frequencies, 10 % on zeta_1, 2 %
     # on J_h and B_m) and 0.5 % on E, about twice the worst of 20 draws
     # (docs/identification.md: E 0.21 %, J_h 1.22 %); every 95 % interval holds the truth
@@ -99,7 +99,7 @@ def test_a_film_less_rig_with_a_root_gauge_recovers_the_modulus_and_the_hub(
     truth = gauge_fits[0][0]
     w_true, z_true = fem_free_modes(truth)
     for _, fit in gauge_fits:
-        assert fit.settings["static_correction"] is False
+        assert fit.settings["static_correction"] is True
         names = [p.name for p in fit.parameters]
         assert "offset.strain_root" in names and "offset.theta_counts" not in names
         w, z = fem_free_modes(fit.rig)
@@ -147,13 +147,35 @@ def test_a_tip_accelerometer_alone_recovers_the_modulus_and_the_hub() -> None:
     assert fit.residual_rms["a_tip"] < 1.1e-2
 
 
-def test_static_correction_with_sensor_arrays_is_named() -> None:
-    sheet = _sheet(GAUGE)
-    data = run_experiment(sheet, ExperimentSpec(seed=0, duration=1.0))
-    with pytest.raises(InputError, match=r"^static_correction: .*\['strain_root', 'theta_co"):
-        identify(data, sheet, static_correction=True)
+def test_the_grey_box_model_reads_the_arrays_as_the_fem_does(paper_rig) -> None:
+    # Reference: the FEM truth, noise-free, exact parameters, on the paper's rig with both
+    # films and a root gauge, a hub-carried tip sensor and a second film at mid-span (the
+    # actuator's step bends only the film's span: the gauge outside it reads the modes'
+    # slowly converging curvature unless the static correction completes it). Measured:
+    # RMS errors of 0.05 %, 0.06 % and 0.07 % of each signal's RMS with the correction;
+    # without it the gauge is 82 % off and the film 6.8 %.
+    import dataclasses
 
+    from fem_plant.rig import FilmSensorSpec, TipPositionSpec
 
+    film = dataclasses.replace(paper_rig.sensor, start=0.40)
+    sensors = [GAUGE, TipPositionSpec(name="w_tip", absolute=False, sensitivity=100.0),
+               FilmSensorSpec(name="v_oc2", film=film)]  # fmt: skip
+    rig = _truth(paper_rig.replace(sensors=sensors))
+    data = run_experiment(rig, ExperimentSpec(noise={}, quantize=False))
+    names = [x.name for x in sensors]
+    u = data.array(["v_m", "v_p"])
+
+    def errors(static_correction: bool) -> np.ndarray:
+        from studies.identification import GreyBoxModel
+
+        model = GreyBoxModel(rig, data.Ts, names, static_correction=static_correction)
+        e = model.simulate(u) - data.array(names)
+        return np.sqrt(np.mean(e**2, axis=0) / np.mean(data.array(names) ** 2, axis=0))
+
+    assert np.all(errors(True) < 2e-3), errors(True)
+    bare = errors(False)
+    assert bare[0] > 0.3 and bare[2] > 0.03, bare
 QUANSER_GAUGE = """base = "{base}"
 {truth}
 [[sensors]]

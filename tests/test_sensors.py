@@ -200,9 +200,53 @@ def test_accelerometer_gives_the_model_a_feedthrough(rig, paper_rig) -> None:
     assert dm.state_names[-2:] == ("v_m_prev", "v_p_prev")
 
 
-def test_static_correction_is_refused_with_arrays(rig) -> None:
-    with pytest.raises(ValueError, match="static_correction"):
-        AssumedModesModel(rig, 2, static_correction=True)
+def test_static_correction_is_refused_with_actuator_arrays(paper_rig) -> None:
+    from fem_plant.rig import FilmActuatorSpec
+
+    second = FilmActuatorSpec(
+        name="v_p2", film=paper_rig.actuator, voltage_min=-200.0, voltage_max=200.0
+    )
+    with pytest.raises(ValueError, match=r"static_correction: .*actuator arrays .*'v_p2'"):
+        AssumedModesModel(paper_rig.replace(actuators=[second]), 2, static_correction=True)
+
+
+@pytest.mark.parametrize("n_modes", [1, 2, 4])
+def test_static_correction_gives_the_bending_sensors_their_exact_static_gains(
+    rig, n_modes
+) -> None:
+    # References, each closed form: the gauge under a tip force (gauge_closed_form); the
+    # gauge under the actuator's moment pair, which bends only the film's span (G3: a
+    # self-equilibrated pair), so a root gauge outside it reads exactly 0; the hub-carried
+    # tip sensor under the pair, w(L) = int_a^b (L - s) kappa ds with kappa = -face_sign
+    # c_a / EI on the film. The corrected model gives them for any N (to rounding); the
+    # kept modes alone do not (below).
+    beam, act = rig.beam, rig.actuator
+    c_a = act.d31 * act.youngs_modulus * act.width * beam.thickness / 2.0
+    kappa = -act.face_sign * c_a / beam.bending_stiffness
+    a, b = act.start - rig.hub.radius, act.end - rig.hub.radius
+    w_tip = kappa * (beam.length * (b - a) - (b**2 - a**2) / 2.0)
+    corrected = AssumedModesModel(rig, n_modes, static_correction=True)
+    assert "strain_root" in corrected.static_outputs
+    assert "a_tip" not in corrected.static_outputs
+    assert "theta_counts" not in corrected.static_outputs
+    gauge_tip = corrected.static_response(["strain_root"], "tip_force")[0]
+    w_pair = corrected.static_response(["w_tip"], "v_p")[0]
+    assert gauge_tip == pytest.approx(gauge_closed_form(rig, 1.0), rel=1e-9)
+    assert w_pair == pytest.approx(w_tip, rel=1e-9)
+    # the pair's reading on a gauge inside the film's span, the scale of the root gauge's
+    inside = abs(GAUGE["bridge_gain"] * GAUGE["gauge_factor"] * 0.5 * beam.thickness * kappa)
+    gauge_pair = corrected.static_response(["strain_root"], "v_p")[0]
+    assert abs(gauge_pair) < 1e-9 * inside
+    # the kept modes alone put 52 %, 83 %, 101 % of that on the root gauge at N = 1, 2, 4
+    # (the curvature's series converges slowly at the film's ends)
+    bare = AssumedModesModel(rig, n_modes).static_response(["strain_root"], "v_p")[0]
+    assert abs(bare) > 0.3 * inside
+    # the correction reaches the outputs: the corrected C, D of the gauge at rest under a
+    # held v_p (accelerations zero) give the same static reading
+    c, d = corrected.output_maps(["strain_root"])
+    n1 = n_modes + 1
+    q = np.linalg.solve(corrected.K[1:, 1:], corrected.F[1:, 1])
+    assert abs(c[0, 1:n1] @ q + d[0, 1]) < 1e-9 * abs(gauge_tip)
 
 
 # ---------------------------------------------------------------------- FEM truth
