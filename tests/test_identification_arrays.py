@@ -94,7 +94,7 @@ def test_a_film_less_rig_with_a_root_gauge_recovers_the_modulus_and_the_hub(
     # the default model (the static correction on, the gauge's included). Tolerances:
     # issue 23's targets (0.5 % on the first two free-hub frequencies, 10 % on zeta_1, 2 %
     # on J_h and B_m) and 0.5 % on E, about twice the worst of 20 draws
-    # (docs/identification.md: E 0.21 %, J_h 1.22 %); every 95 % interval holds the truth
+    # (docs/identification.md: E 0.21 %, J_h 1.21 %); every 95 % interval holds the truth
     # on these seeds.
     truth = gauge_fits[0][0]
     w_true, z_true = fem_free_modes(truth)
