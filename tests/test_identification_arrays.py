@@ -176,6 +176,30 @@ def test_the_grey_box_model_reads_the_arrays_as_the_fem_does(paper_rig) -> None:
     assert np.all(errors(True) < 2e-3), errors(True)
     bare = errors(False)
     assert bare[0] > 0.3 and bare[2] > 0.03, bare
+def test_the_paper_rig_with_a_root_gauge_beside_its_films(paper_rig) -> None:
+    # The films' rig (both default tests) with a root gauge and an encoder added: the
+    # gauge's rows with the static correction under the actuator's step (the case the
+    # correction exists for, test above). One seed, issue 23's targets on the estimates
+    # (docs/identification.md, 20 draws: J_h worst 0.93 %); the intervals are not checked
+    # here (they hold the truth in 15-19 of 20 draws on this rig).
+    sheet = paper_rig.replace(
+        amplifier=TYPICAL_AMPLIFIER_DYNAMICS, sensor={"input_resistance": 1e6},
+        sensors=[GAUGE, ENCODER],
+    )  # fmt: skip
+    truth = _truth(sheet)
+    data = run_experiment(truth, ExperimentSpec(seed=1, delay=0.002))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit = identify(data, sheet)
+    w_true, z_true = fem_free_modes(truth)
+    w, z = fem_free_modes(fit.rig)
+    assert np.all(np.abs(w[:2] / w_true[:2] - 1) < 0.005)
+    assert abs(z[0] / z_true[0] - 1) < 0.10
+    for name in ("hub.inertia", "hub.friction"):
+        assert abs(fit.value(name) / rig_value(truth, name) - 1) < 0.02, name
+    assert fit.residual_rms["strain_root"] < 1.1 * 5e-4  # the gauge's noise, not its signal
+
+
 QUANSER_GAUGE = """base = "{base}"
 {truth}
 [[sensors]]
