@@ -321,11 +321,13 @@ def _identify(args: argparse.Namespace) -> int:
     from fem_plant.rig import RigSpec
     from studies.identification import identify
     from studies.identification_report import write_identification
-    from studies.measurement import read_measurement, rig_signals, rig_units
+    from studies.measurement import optional_signals, read_measurement, rig_signals, rig_units
 
     rig = RigSpec.from_toml(args.rig) if args.rig is not None else RigSpec.paper()
     inputs, outputs = rig_signals(rig)
-    data = read_measurement(args.data, inputs, outputs, units=rig_units(rig))
+    data = read_measurement(
+        args.data, inputs, outputs, units=rig_units(rig), optional=optional_signals(rig)
+    )
     if args.out.suffix != ".toml":
         raise InputError(f"--out: must name a .toml rig file, got {str(args.out)!r}")
     if args.modes < 1:

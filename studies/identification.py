@@ -45,7 +45,7 @@ import scipy.optimize
 from fem_plant.errors import InputError, RunError
 from fem_plant.rig import INPUT_NAMES, RigSpec
 from reduced_model.discrete import zoh_matrices
-from studies.measurement import Measurement, rig_signals
+from studies.measurement import Measurement, optional_signals, rig_signals
 
 __all__ = [
     "CORRELATED",
@@ -468,6 +468,9 @@ def identify(
         unit, counts for an encoder), each predicted by the model and whitened by its own
         noise level. The sensors' own gains (a bridge's gain and gauge factor, an
         accelerometer's sensitivity, an array film's d31) are the rig file's, not fitted.
+        A record of a rig with an encoder in counts may lack ``v_theta``
+        (:func:`~studies.measurement.optional_signals`): the fit then reads the hub angle
+        by the counts alone.
     rig : RigSpec
         The data sheet: the starting point, and every parameter not fitted; its
         ``[[sensors]]`` are outputs of the fit, its ``[[actuators]]`` are refused (named).
@@ -514,6 +517,8 @@ def identify(
             "0 V (their columns are then ignored)"
         )
     inputs, outputs = rig_signals(rig)
+    optional = optional_signals(rig)  # v_theta beside an encoder in counts
+    outputs = tuple(n for n in outputs if n in data.signals or n not in optional)
     missing = [n for n in (*inputs, *outputs) if n not in data.signals]
     if missing:
         raise InputError(f"data: missing signal(s) {missing} of the rig")

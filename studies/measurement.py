@@ -47,6 +47,7 @@ __all__ = [
     "Measurement",
     "MeasurementError",
     "note_number",
+    "optional_signals",
     "read_measurement",
     "rig_signals",
     "rig_units",
@@ -183,6 +184,19 @@ def rig_signals(rig: RigSpec) -> tuple[tuple[str, ...], tuple[str, ...]]:
     )
 
 
+def optional_signals(rig: RigSpec) -> tuple[str, ...]:
+    """The signals of :func:`rig_signals` a record of the rig may lack.
+
+    ``v_theta`` on a rig with an encoder in counts (``[[sensors]]`` of type
+    ``encoder``): the counts read the hub angle, and a rig whose angle is read by the
+    encoder alone (the SRV02's) has no analog angle signal to record; the rig file's
+    ``encoder_gain`` is then a placeholder. Every other signal is required.
+    """
+    if any(s.kind == "encoder" for s in rig.sensors):
+        return ("v_theta",)
+    return ()
+
+
 def rig_units(rig: RigSpec) -> dict[str, str]:
     """The unit each of the rig's signals (:func:`rig_signals`) is recorded in.
 
@@ -233,6 +247,7 @@ def read_measurement(
     outputs: Sequence[str] = OUTPUT_NAMES,
     *,
     units: Mapping[str, str] | None = None,
+    optional: Sequence[str] = (),
     require_excitation: bool = True,
 ) -> Measurement:
     """Read and check a measurement file (module docstring).
@@ -248,6 +263,9 @@ def read_measurement(
         The unit each signal must be in (:func:`rig_units`: ``counts`` for an encoder in
         counts); a signal not in it must be in its unit of :data:`EXPECTED_UNITS`, if it
         has one there.
+    optional : sequence of str
+        Signals of ``inputs`` and ``outputs`` the file may lack (:func:`optional_signals`);
+        checked like the others when present.
     require_excitation : bool, default True
         Refuse an input that is constant over the whole record: it excites nothing, so
         what it drives (the motor's torque constant, a film's coefficient) cannot be
@@ -297,7 +315,7 @@ def read_measurement(
     if len(set(header)) != len(header):
         twice = sorted({h for h in header if header.count(h) > 1})
         raise MeasurementError(f"{where}: column(s) {twice} appear more than once")
-    needed = [*inputs, *outputs]
+    needed = [n for n in (*inputs, *outputs) if n in header or n not in optional]
     missing = [n for n in needed if n not in header]
     if missing:
         raise MeasurementError(

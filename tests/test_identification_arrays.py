@@ -245,6 +245,19 @@ def test_cli_round_trip_on_a_quanser_rig_with_a_root_gauge(tmp_path) -> None:
     assert abs(rig.damping_ratio / 0.02 - 1) < 0.05
     report = (tmp_path / "identified.md").read_text()
     assert "offset of strain_root" in report
+    # The SRV02 has no analog angle signal (its encoder_gain is a placeholder): a record
+    # without v_theta is read, and the hub angle fitted by the counts alone.
+    record = read_measurement(data, ("v_m",), ())
+    lacking = record.__class__(
+        record.time, {n: v for n, v in record.signals.items() if n != "v_theta"},
+        {n: u for n, u in record.units.items() if n != "v_theta"}, record.notes,
+    )  # fmt: skip
+    counts_only = write_measurement(tmp_path / "counts_only.csv", lacking)
+    out2 = tmp_path / "counts_only.toml"
+    assert main(["identify", str(counts_only), "--rig", str(sheet), "--out", str(out2),
+                 "--quiet"]) == 0  # fmt: skip
+    assert abs(RigSpec.from_toml(out2).beam.youngs_modulus / 1.45e11 - 1) < 0.005
+    assert "| v_theta |" not in (tmp_path / "counts_only.md").read_text()
 
 
 def test_a_file_without_a_sensor_column_names_it(tmp_path, capsys) -> None:
@@ -263,6 +276,15 @@ def test_a_file_without_a_sensor_column_names_it(tmp_path, capsys) -> None:
     out = tmp_path / "r.toml"
     assert main(["identify", str(path), "--rig", str(rig_file), "--out", str(out)]) == 2
     assert "missing column(s) ['strain_root']" in capsys.readouterr().err
+    # v_theta may be absent beside an encoder in counts, not on a rig without one
+    no_angle = write_measurement(tmp_path / "n.csv", data.__class__(
+        data.time, {n: v for n, v in data.signals.items() if n != "v_theta"},
+        {n: u for n, u in data.units.items() if n != "v_theta"}, data.notes,
+    ))  # fmt: skip
+    plain = tmp_path / "plain.toml"
+    plain.write_text(sheet.replace(sensors=[GAUGE]).to_toml())
+    assert main(["identify", str(no_angle), "--rig", str(plain), "--out", str(out)]) == 2
+    assert "missing column(s) ['v_theta']" in capsys.readouterr().err
     # the encoder's column in V instead of counts: named with the unit expected
     wrong = write_measurement(tmp_path / "w.csv", data.__class__(
         data.time, data.signals, {**data.units, "theta_counts": "V"}, data.notes
