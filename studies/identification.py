@@ -5,7 +5,9 @@ measurement file (:mod:`studies.measurement`) and the data-sheet rig, estimate t
 parameters a user does not know well (:data:`PARAMETERS`: the beam's modulus, the damping
 ratio, the hub's inertia and friction, the motor's torque constant, each film's d31, the
 outputs' offsets), the rest fixed from the rig file, and write the identified rig and a
-report beside it (docs/identification.md).
+report beside it (docs/identification.md). The outputs are those the rig has: ``v_theta``,
+``v_oc`` and the sensors of its ``[[sensors]]`` (each in its unit, their gains from the rig
+file); a rig with ``[[actuators]]`` is refused by name.
 
 The model (:class:`GreyBoxModel`): the assumed-modes model (docs/reduced_model.md) of the
 rig with the candidate parameters, with the loop's known imperfections in it: the
@@ -43,7 +45,7 @@ import scipy.optimize
 from fem_plant.errors import InputError, RunError
 from fem_plant.rig import INPUT_NAMES, RigSpec
 from reduced_model.discrete import zoh_matrices
-from studies.measurement import Measurement, rig_signals
+from studies.measurement import Measurement, optional_signals, rig_signals
 
 __all__ = [
     "CORRELATED",
@@ -112,8 +114,8 @@ PARAMETERS: dict[str, Parameter] = {
 }
 
 
-def _offset(name: str) -> Parameter:
-    return Parameter(f"offset.{name}", f"offset of {name}", "V", log=False)
+def _offset(name: str, unit: str = "V") -> Parameter:
+    return Parameter(f"offset.{name}", f"offset of {name}", unit, log=False)
 
 
 def rig_value(rig: RigSpec, name: str) -> float:
@@ -155,7 +157,9 @@ class GreyBoxModel:
     damping : {"stiffness", "modal"}, default "stiffness"
         The damping model (G7): ``"stiffness"`` is the FEM truth's.
     static_correction : bool, default True
-        The truncated modes' static part (S1): exact static gains of ``v_oc``.
+        The truncated modes' static part (S1): exact static gains of ``v_oc`` and of the
+        sensors of ``rig.sensors`` that read the bending (a gauge, a tip position sensor, a
+        film).
     lagged_feedthrough : bool, default True
         With stiffness-proportional damping, pass the static correction's feedthrough ``D``
         through the first-order lag ``1 / (1 + alpha s)``, ``alpha = 2 zeta_1 / omega_1``
@@ -211,7 +215,11 @@ class GreyBoxModel:
         size = n + n_l + n_z
         # G7: the truncated modes' Kelvin-Voigt lag on the feedthrough (Notes)
         alpha = 0.0
-        if lagged_feedthrough and damping == "stiffness" and np.any(d != 0.0):
+        # only the correction's feedthrough (the rows of the outputs it completes): an
+        # accelerometer's D, the kept modes' accelerations (issue 20), is instantaneous
+        corrected = [static_correction and name in model.static_outputs for name in outputs]
+        d_lag = np.where(np.array(corrected, dtype=bool)[:, None], d, 0.0)
+        if lagged_feedthrough and damping == "stiffness" and np.any(d_lag):
             alpha = 2.0 * rig.damping_ratio / model.natural_frequencies("clamped")[0]
         n_r = n_u if alpha > 0.0 else 0
         size += n_r
@@ -233,8 +241,8 @@ class GreyBoxModel:
             a_aug[r0 : r0 + n_r, r0 : r0 + n_r] = -np.eye(n_r) / alpha
             a_aug[r0 : r0 + n_r, n : n + n_l] = q_mat / alpha
             b_aug[r0 : r0 + n_r] = p_mat / alpha
-            c_aug[:, r0 : r0 + n_r] = d
-            d = np.zeros_like(d)
+            c_aug[:, r0 : r0 + n_r] = d_lag
+            d = d - d_lag
         c_aug[:, n : n + n_l] = d @ q_mat
         d_aug = d @ p_mat
         if n_z:  # I7: m = v_oc - z, z' = (v_oc - z) / (R C_c)
@@ -333,7 +341,8 @@ class IdentificationResult:
     singular_values : ndarray
         Of the whitened Jacobian in the fitted coordinates.
     residual_rms, noise : dict[str, float]
-        Per output, V: the fit's residual RMS and the noise level used for whitening.
+        Per output, in its unit (V; counts for an encoder): the fit's residual RMS and the
+        noise level used for whitening.
     outputs : tuple of str
     settings : dict
         Model and estimator settings (n_modes, damping, static_correction, delay, Ts, ...).
@@ -419,7 +428,11 @@ def fem_free_modes(rig: RigSpec, n_elements: int | None = None) -> tuple[np.ndar
 def default_parameters(rig: RigSpec, outputs: Sequence[str]) -> list[str]:
     """The parameters fitted by default: :data:`PARAMETERS` the rig has (a film's d31
     only with that film; friction only when the data sheet gives a positive one, since it
-    is fitted in log scale) and an offset per output."""
+    is fitted in log scale) and an offset per output, except an encoder in counts: an
+    incremental count is zero where the record starts, at rest, as the model's hub angle
+    (``offset.<encoder>`` may still be asked for). A bridge's imbalance, an
+    accelerometer's bias, a position sensor's mounting and a film's input offset are
+    physical offsets, fitted."""
     names = []
     for name in PARAMETERS:
         if name == "actuator.d31" and not rig.has_actuator:
@@ -429,7 +442,8 @@ def default_parameters(rig: RigSpec, outputs: Sequence[str]) -> list[str]:
         if name == "hub.friction" and rig.hub.friction <= 0.0:
             continue
         names.append(name)
-    return [*names, *(f"offset.{o}" for o in outputs)]
+    counted = {x.name for x in rig.sensors if x.kind == "encoder"}
+    return [*names, *(f"offset.{o}" for o in outputs if o not in counted)]
 
 
 def identify(
@@ -450,9 +464,17 @@ def identify(
     ----------
     data : Measurement
         The record (:func:`~studies.measurement.read_measurement`): the commands of the
-        rig's inputs and the outputs it has, V.
+        rig's inputs (V) and the outputs it has (V; a sensor of ``rig.sensors`` in its own
+        unit, counts for an encoder), each predicted by the model and whitened by its own
+        noise level. The sensors' own gains (a bridge's gain and gauge factor, an
+        accelerometer's sensitivity, an array film's d31) are the rig file's, not fitted.
+        A record of a rig with an encoder in counts may lack ``v_theta``
+        (:func:`~studies.measurement.optional_signals`): the fit then reads the hub angle
+        by the counts alone.
     rig : RigSpec
-        The data sheet: the starting point, and every parameter not fitted. A rig with a
+        The data sheet: the starting point, and every parameter not fitted; its
+        ``[[sensors]]`` are outputs of the fit, its ``[[actuators]]`` are refused (named).
+        A rig with a
         ``[motor]`` is fitted, and written, as its first-order equivalent
         (:meth:`~fem_plant.rig.RigSpec.first_order`: ``hub.torque_constant`` the derived
         k_u, ``hub.friction`` with the back-EMF damping, ``hub.inertia`` with the rotor).
@@ -475,8 +497,8 @@ def identify(
     Raises
     ------
     InputError
-        An unknown parameter, a parameter the rig does not have, a bad delay: before any
-        fit.
+        An unknown parameter, a parameter the rig does not have, a bad delay, array
+        actuators: before any fit.
     IdentificationError
         The fit did not converge, or some parameters are not determined by the data (named,
         with what would determine them).
@@ -487,14 +509,16 @@ def identify(
     # with the rotor are what the data determine and what the designs read; the motor's
     # own data (R, k_t, the gear) cannot be told apart from them by these tests.
     rig = rig.first_order()
-    arrays = [x.name for x in (*rig.sensors, *rig.actuators)]
-    if arrays:  # the grey-box model reads the paper's channels (issue 20's arrays: not yet)
+    if rig.actuators:  # the model's inputs are the paper's two (issue 20's arrays: not yet)
         raise InputError(
-            f"rig: identify fits the paper's channels (v_m, v_p, v_theta, v_oc); this rig's "
-            f"array sensors and actuators {arrays} are not in its model yet: give the data "
-            "sheet without its [[sensors]] and [[actuators]] (their columns are then ignored)"
+            f"rig.actuators: identify drives the paper's inputs (v_m, v_p) only; this rig's "
+            f"array actuators {[a.name for a in rig.actuators]} are not in its model yet: "
+            "give the data sheet without its [[actuators]] and record the tests with them at "
+            "0 V (their columns are then ignored)"
         )
     inputs, outputs = rig_signals(rig)
+    optional = optional_signals(rig)  # v_theta beside an encoder in counts
+    outputs = tuple(n for n in outputs if n in data.signals or n not in optional)
     missing = [n for n in (*inputs, *outputs) if n not in data.signals]
     if missing:
         raise InputError(f"data: missing signal(s) {missing} of the rig")
@@ -512,7 +536,7 @@ def identify(
         if name.startswith("offset."):
             if name[7:] not in outputs:
                 raise InputError(f"parameters: {name!r}: the rig's outputs are {list(outputs)}")
-            params.append(_offset(name[7:]))
+            params.append(_offset(name[7:], rig.output_units.get(name[7:], "V")))
             continue
         if name not in PARAMETERS:
             raise InputError(
@@ -813,12 +837,17 @@ class _Fit:
         e = self.predict(x) - self.y
         rms = np.sqrt(np.mean(e[mask] ** 2, axis=0))
         floor = noise_floor(self.y)
+        units = self.rig.output_units
+        for j, name in enumerate(self.outputs):  # a count's own noise: 1 / sqrt(12) counts
+            if units.get(name) == "counts":
+                floor[j] = max(floor[j], 1.0 / math.sqrt(12.0))
         for j, name in enumerate(self.outputs):
             if rms[j] > UNEXPLAINED * floor[j]:
+                unit = units.get(name, "V")
                 note = (
-                    f"{name}: the fit leaves {rms[j]:.3g} V RMS unexplained, "
+                    f"{name}: the fit leaves {rms[j]:.3g} {unit} RMS unexplained, "
                     f"{rms[j] / floor[j]:.0f} times the data's own noise level "
-                    f"({floor[j]:.3g} V, from its third differences): a model error (dry "
+                    f"({floor[j]:.3g} {unit}, from its third differences): a model error (dry "
                     "friction, another damping, a missing mode or sensor, wrong signs or "
                     "units); the intervals assume white residuals and are too narrow"
                 )
