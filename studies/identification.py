@@ -32,6 +32,7 @@ null space of J) is named in an :class:`IdentificationError`.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import warnings
@@ -58,6 +59,7 @@ __all__ = [
     "Parameter",
     "damped_modes",
     "fem_free_modes",
+    "film_sensor_parameter",
     "identified_rig",
     "identify",
     "noise_floor",
@@ -118,8 +120,34 @@ def _offset(name: str, unit: str = "V") -> Parameter:
     return Parameter(f"offset.{name}", f"offset of {name}", unit, log=False)
 
 
+#: The d31 of a film of the sensor array (issue 20's ``[[sensors]]``, type
+#: ``piezo_film``): ``"sensors.<name>.d31"`` (:func:`film_sensor_parameter`).
+_ARRAY_FILM = "sensors."
+
+
+def film_sensor_parameter(name: str) -> Parameter:
+    """The fitted d31 of the sensor array's film ``name`` (its output), C/N."""
+    return Parameter(f"{_ARRAY_FILM}{name}.d31", f"film {name} d31", "C/N")
+
+
+def _array_film(rig: RigSpec, name: str) -> Any:
+    """The array sensor of ``"sensors.<name>.d31"`` (a piezo film of rig.sensors)."""
+    sensor_name = name[len(_ARRAY_FILM) : -len(".d31")]
+    for sensor in rig.sensors:
+        if sensor.name == sensor_name and sensor.kind == "piezo_film":
+            return sensor
+    films = [x.name for x in rig.sensors if x.kind == "piezo_film"]
+    raise InputError(
+        f"parameters: {name!r}: the rig has no film {sensor_name!r} in its sensor array "
+        f"(its films: {films})"
+    )
+
+
 def rig_value(rig: RigSpec, name: str) -> float:
-    """The rig's value of a dotted parameter name (``"hub.inertia"``)."""
+    """The rig's value of a dotted parameter name (``"hub.inertia"``,
+    ``"sensors.v_oc2.d31"``)."""
+    if name.startswith(_ARRAY_FILM):
+        return float(_array_film(rig, name).film.d31)
     obj: Any = rig
     for part in name.split("."):
         obj = getattr(obj, part)
@@ -129,9 +157,16 @@ def rig_value(rig: RigSpec, name: str) -> float:
 def with_values(rig: RigSpec, values: dict[str, float]) -> RigSpec:
     """The rig with the rig fields of ``values`` (dotted names) changed (offsets ignored)."""
     changes: dict[str, Any] = {}
+    sensors = list(rig.sensors)
     for name, value in values.items():
         head, _, tail = name.partition(".")
         if head == "offset":
+            continue
+        if name.startswith(_ARRAY_FILM):  # a film of the sensor array: its d31
+            old = _array_film(rig, name)
+            new = dataclasses.replace(old, film=dataclasses.replace(old.film, d31=float(value)))
+            sensors[sensors.index(old)] = new
+            changes["sensors"] = sensors
             continue
         if tail:
             changes.setdefault(head, {})[tail] = float(value)
@@ -442,8 +477,14 @@ def default_parameters(rig: RigSpec, outputs: Sequence[str]) -> list[str]:
         if name == "hub.friction" and rig.hub.friction <= 0.0:
             continue
         names.append(name)
+    # each film of the sensor array read in the data: its d31, as the paper sensor's
+    films = [
+        film_sensor_parameter(x.name).name
+        for x in rig.sensors
+        if x.kind == "piezo_film" and x.name in outputs
+    ]
     counted = {x.name for x in rig.sensors if x.kind == "encoder"}
-    return [*names, *(f"offset.{o}" for o in outputs if o not in counted)]
+    return [*names, *films, *(f"offset.{o}" for o in outputs if o not in counted)]
 
 
 def identify(
@@ -537,6 +578,10 @@ def identify(
             if name[7:] not in outputs:
                 raise InputError(f"parameters: {name!r}: the rig's outputs are {list(outputs)}")
             params.append(_offset(name[7:], rig.output_units.get(name[7:], "V")))
+            continue
+        if name.startswith(_ARRAY_FILM) and name.endswith(".d31"):
+            _array_film(rig, name)  # names the film if the rig has none of that name
+            params.append(film_sensor_parameter(name[len(_ARRAY_FILM) : -len(".d31")]))
             continue
         if name not in PARAMETERS:
             raise InputError(

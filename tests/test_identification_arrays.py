@@ -200,6 +200,38 @@ def test_the_paper_rig_with_a_root_gauge_beside_its_films(paper_rig) -> None:
     assert fit.residual_rms["strain_root"] < 1.1 * 5e-4  # the gauge's noise, not its signal
 
 
+def test_a_film_of_the_sensor_array_gets_its_d31_fitted(paper_rig) -> None:
+    """Issue 23's "each film's coefficient" for the films of the sensor array: a second
+    sensor film at mid-span whose true d31 is 10 % above the data sheet's. Reference: the
+    truth's d31. One seed; tolerance 2 %, the paper sensor film's d31 accuracy on these
+    tests (docs/identification.md, 20 draws), and its 95 % interval holds the truth."""
+    import dataclasses
+
+    from fem_plant.rig import FilmSensorSpec
+
+    film = dataclasses.replace(paper_rig.sensor, start=0.40, input_resistance=math.inf)
+    sheet = paper_rig.replace(
+        amplifier=TYPICAL_AMPLIFIER_DYNAMICS, sensor={"input_resistance": 1e6},
+        sensors=[FilmSensorSpec(name="v_oc2", film=film)],
+    )  # fmt: skip
+    truth_film = dataclasses.replace(film, d31=1.1 * film.d31)
+    truth = _truth(sheet).replace(sensors=[FilmSensorSpec(name="v_oc2", film=truth_film)])
+    data = run_experiment(truth, ExperimentSpec(seed=1, delay=0.002))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        fit = identify(data, sheet)
+    name = "sensors.v_oc2.d31"
+    assert name in [p.name for p in fit.parameters]
+    value = fit.value(name)
+    assert value == pytest.approx(truth_film.d31, rel=0.02), value / truth_film.d31
+    i = [p.name for p in fit.parameters].index(name)
+    assert fit.lower[i] <= truth_film.d31 <= fit.upper[i]
+    # the identified rig file carries it
+    assert rig_value(fit.rig, name) == pytest.approx(value, rel=1e-12)
+    with pytest.raises(InputError, match=r"sensors\.v_oc9\.d31.*no film 'v_oc9'"):
+        identify(data, sheet, parameters=["sensors.v_oc9.d31"])
+
+
 QUANSER_GAUGE = """base = "{base}"
 {truth}
 [[sensors]]
