@@ -137,9 +137,11 @@ def test_the_paper_job_under_a_signal_keeps_its_finished_runs(tmp_path, signum, 
     unclosed paper.rrd. Now SIGTERM is Ctrl-C: each finished run is in runs/ and in a valid
     paper.rrd, and the one line says so."""
     out = tmp_path / "paper"
-    # 60 s runs: the signal must land while the MPC's run (the third) is still going; at
-    # 20 s the whole reduced job could finish between the check and the kill under load.
-    proc = start(cli("paper", "--plant", "reduced", "--duration", "60", "--out", str(out)))
+    # Both plants, 30 s runs: the signal lands after the first two runs (the reduced open
+    # loop tests, milliseconds each) and well before the FEM's five are done (seconds each);
+    # the reduced plant alone ran its whole job (5 runs of 60 s: 3.5 s) before the kill.
+    cmd = cli("paper", "--plant", "both", "--duration", "30", "--out", str(out))
+    proc = start(cmd)
     with tracked(proc):
         runs = out / "runs"
         wait_until(lambda: runs.exists() and len(list(runs.glob("*.npz"))) >= 2, 120, "2 runs")
@@ -147,11 +149,11 @@ def test_the_paper_job_under_a_signal_keeps_its_finished_runs(tmp_path, signum, 
         _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err
     finished = sorted(p.stem for p in runs.glob("*.npz"))
-    assert 2 <= len(finished) < 5  # 2 open loop, then the MPC, the PI and the PD
+    assert 2 <= len(finished) < 10  # per plant: 2 open loop, the MPC, the PI and the PD
     assert "Traceback" not in err
     line = err.strip().splitlines()[-1]
     assert line == (
-        f"interrupted by {signal.Signals(signum).name} after {len(finished)} of 5 runs: "
+        f"interrupted by {signal.Signals(signum).name} after {len(finished)} of 10 runs: "
         f"{out / 'paper.rrd'} and {runs} hold the {len(finished)} finished run(s); the "
         "figures and summary were not written (re-run the command for them)"
     )
