@@ -550,8 +550,7 @@ class RunSpec:
             if not isinstance(truth, RigSpec):
                 truth = truth_rig(truth, rig)
             data = {**data, "truth": truth, "predictor": predictor}
-        run = cls._build(data, {}, rig)
-        return run
+        return cls._build(data, {}, rig)
 
     @classmethod
     def _build(
