@@ -797,9 +797,10 @@ class FemPlant:
         loads = self._amplifier_loads
         if loads is None:  # pragma: no cover - built whenever the amplifiers have dynamics
             raise RunError("amplifier loads missing: the plant was built without dynamics")
-        loads.set(self.time, response.parameters())
-        ramp_ends = self.amplifier.switch_times(self.u, command)  # 0: no ramp
-        for t0, t1, n_steps in self._plan(dt, ramp_ends=[float(r) for r in ramp_ends if r > 0]):
+        params = response.parameters()
+        loads.set(self.time, params)
+        ramp_ends = [t_s for _, _, t_s, *_ in params if t_s > 0.0]  # each ramp's end (I3)
+        for t0, t1, n_steps in self._plan(dt, ramp_ends=ramp_ends):
             self._advance(t0, t1, n_steps)
         return np.array(response(dt))
 

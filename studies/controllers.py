@@ -534,7 +534,7 @@ def make_pi(rig: RigSpec, Ts: float, **options: Any) -> PIController:
         design needs the lag J / B_m, and no PI stabilises a frictionless hub.
     """
     rig = _check_rig(rig)
-    hub, amp = rig.first_order_hub, rig.amplifier  # M1: a motor's derived values
+    hub = rig.first_order_hub  # M1: a motor's derived values
     if hub.friction == 0.0:
         # The symmetric optimum tunes on the lag tau = J / B_m; a frictionless hub is the
         # double integrator k_theta k_u / (J s^2), which no PI stabilises (J s^3 + k Kp s +
@@ -547,17 +547,21 @@ def make_pi(rig: RigSpec, Ts: float, **options: Any) -> PIController:
         )
     K = hub.encoder_gain * float(hub.torque_constant or 0.0) / hub.friction
     tau = rig.rigid_inertia / hub.friction
-    kwargs = {
+    return PIController.symmetric_optimum(K, tau, Ts, **_single_loop_options(rig, options))
+
+
+def _single_loop_options(rig: RigSpec, options: dict[str, Any]) -> dict[str, Any]:
+    """A baseline's channels and limits from the rig (v_theta to v_m, the motor
+    amplifier's limits, G8; the rig's inputs and outputs, the arrays' included, issue 20),
+    then the caller's ``options`` over them."""
+    amp = rig.amplifier
+    return {
         "u_min": amp.motor_voltage_min,
         "u_max": amp.motor_voltage_max,
-        # The rig's inputs and outputs, the arrays' included (issue 20): v_theta to v_m.
         "nu": len(rig.input_names),
         "ny": len(rig.output_names),
         **options,
     }
-    return PIController.symmetric_optimum(K, tau, Ts, **kwargs)
-
-
 
 
 def make_pd(
@@ -599,17 +603,10 @@ def make_pd(
     ratio = as_positive_float("bandwidth_ratio", bandwidth_ratio, error=input_error)
     zeta = as_positive_float("damping", damping, error=input_error)
     Ts = as_positive_float("Ts", Ts, error=input_error)
-    hub, amp = rig.first_order_hub, rig.amplifier
+    hub = rig.first_order_hub
     omega_1 = float(SteppedBeam.from_rig(rig).frequencies(1, hub="clamped")[0])
     omega_c = ratio * omega_1
     K = hub.encoder_gain * float(hub.torque_constant or 0.0)
     kp, kd = pd_pole_placement(K, rig.rigid_inertia, hub.friction, omega_c, zeta)
-    kwargs: dict[str, Any] = {
-        "omega_f": min(PD_FILTER_RATIO * omega_c, math.pi / (2.0 * Ts)),
-        "u_min": amp.motor_voltage_min,
-        "u_max": amp.motor_voltage_max,
-        "nu": len(rig.input_names),
-        "ny": len(rig.output_names),
-        **options,
-    }
-    return PDController(kp, kd, Ts, **kwargs)
+    omega_f = min(PD_FILTER_RATIO * omega_c, math.pi / (2.0 * Ts))
+    return PDController(kp, kd, Ts, **_single_loop_options(rig, {"omega_f": omega_f, **options}))
